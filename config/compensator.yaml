@@ -1,0 +1,69 @@
+# Neural reference compensator: network, training signals, input scaling.
+# Doubles are written with a decimal point (100.0): ROS 2 parameters are typed.
+compensator:
+  ros__parameters:
+    # lockstep: wait for every step; realtime: 200 Hz wall clock
+    timing: 'lockstep'
+    # control period [s]
+    period: 0.005
+    kinematics:
+      # kinematic link lengths [m]
+      link_lengths: [0.4, 0.4]
+      # kinematic link masses [kg]
+      link_masses: [5.0, 5.0]
+      # kinematic mass distribution
+      mass_model: 'rod'
+      # kinematic gravity along -y [m/s^2]
+      gravity: 0.0
+    # learn, frozen (no learning) or off (raw trajectory passes)
+    mode: 'learn'
+    network:
+      # hidden units
+      hidden: 6
+      # eta per output [phi_p, phi_f] (eq. 25)
+      learning_rates: [0.001, 0.0003]
+      # alpha (eq. 25)
+      momentum: 0.9
+      # initial weights in [-s, s]
+      init_scale: 0.03
+      # seed of the initial weights
+      seed: 1
+    training:
+      # M of v_p
+      position_mass: 1.0
+      # B of v_p
+      position_damping: 20.0
+      # K of v_p
+      position_stiffness: 100.0
+      # m of v_f
+      force_mass: 1.0
+      # b of v_f
+      force_damping: 100.0
+      # k of v_f, free space
+      free_space_stiffness: 2500.0
+      # v_f in contact: eq. 19 or 22
+      contact_signal: 'force_error'
+      # include finite-difference acceleration errors in v
+      acceleration_terms: true
+      # scale of v_f in free space
+      free_space_scale: 0.04
+    scaling:
+      # input scale of y_d [m]
+      position: 0.1
+      # input scale of yd_d [m/s]
+      velocity: 0.2
+      # input scale of ydd_d [m/s^2]
+      acceleration: 0.5
+      # input scale of F_d - F_e [N]
+      force: 20.0
+      # input scale of eps [m]
+      error: 0.005
+      # input scale of eps_dot [m/s]
+      error_rate: 0.05
+    # contact when F_x exceeds it [N]
+    contact_threshold: 0.5
+    weights:
+      # warm start: JSON weights to load at start ("" = none)
+      load_path: ''
+      # JSON file to save the weights to at exit ("" = none)
+      save_path: ''

@@ -1,0 +1,1 @@
+"""nnref: neural reference compensation for sealed impedance force control."""

@@ -1,0 +1,114 @@
+"""One bag to a report (signals + metrics), several reports to a table or JSON."""
+
+import dataclasses
+import json
+import os
+
+from nnref.analysis.kinematics import LINK_LENGTHS
+from nnref.analysis.metrics import compute_metrics, CONTACT_THRESHOLD_N
+from nnref.analysis.reader import BagError, read_bag
+from nnref.analysis.signals import extract_signals
+from nnref.bag import topics
+
+NEEDED_TOPICS = (topics.WRENCH, topics.TARGET_WRENCH, topics.JOINT_STATES,
+                 topics.DESIRED_TRAJECTORY, topics.REFERENCE_TRAJECTORY, topics.CORRECTION)
+
+
+@dataclasses.dataclass
+class BagReport:
+    """What the analysis knows about one bag."""
+
+    label: str
+    path: str
+    truncated: bool
+    recovered: int
+    note: str
+    signals: object
+    metrics: object
+
+    def to_dict(self):
+        """Return a JSON-ready dict (without the signals)."""
+        return {'label': self.label, 'path': self.path, 'truncated': self.truncated,
+                'recovered_messages': self.recovered, 'note': self.note,
+                'metrics': self.metrics.to_dict()}
+
+
+def analyze_bag(path, *, label=None, contact_threshold=CONTACT_THRESHOLD_N,
+                desired_force=None, link_lengths=LINK_LENGTHS):
+    """Read one bag and compute its metrics; raise BagError naming the problem."""
+    bag = read_bag(path, topics=NEEDED_TOPICS)
+    signals = extract_signals(bag, link_lengths)
+    try:
+        metrics = compute_metrics(signals, contact_threshold=contact_threshold,
+                                  desired_force=desired_force)
+    except ValueError as error:
+        raise BagError(f'{bag.path}: {error}; pass a desired force') from None
+    label = label or os.path.splitext(os.path.basename(bag.path))[0]
+    return BagReport(label=label, path=bag.path, truncated=bag.truncated,
+                     recovered=bag.recovered, note=bag.truncation_note(), signals=signals,
+                     metrics=metrics)
+
+
+ROWS = (
+    ('duration', 'duration [s]', 'time'),
+    ('desired_force', 'desired force [N]', 'force'),
+    ('first_contact_time', 'first contact [s]', 'time'),
+    ('peak_force', 'peak force [N]', 'force'),
+    ('peak_time', 'peak at [s]', 'time'),
+    ('overshoot_percent', 'overshoot [%]', 'percent'),
+    ('band_entry_5', 'enters ±5 % [s]', 'time'),
+    ('settling_time_5', 'settled ±5 % [s]', 'settle'),
+    ('stays_5', 'stays from entry ±5 %', 'bool'),
+    ('band_entry_2', 'enters ±2 % [s]', 'time'),
+    ('settling_time_2', 'settled ±2 % [s]', 'settle'),
+    ('stays_2', 'stays from entry ±2 %', 'bool'),
+    ('force_rms_error_after_settling', 'force RMS err after settling [N]', 'force'),
+    ('force_max_error_after_settling', 'force max err after settling [N]', 'force'),
+    ('force_rms_error_last_second', 'force RMS err last 1 s [N]', 'force'),
+    ('force_max_error_last_second', 'force max err last 1 s [N]', 'force'),
+    ('y_rms_error', 'y RMS err [mm]', 'mm'),
+    ('y_max_error', 'y max err [mm]', 'mm'),
+    ('y_rms_error_after_0_5', 'y RMS err after 0.5 s [mm]', 'mm'),
+    ('y_max_error_after_0_5', 'y max err after 0.5 s [mm]', 'mm'),
+    ('phi_f_range', 'phi_f range', 'range'),
+    ('phi_p_range', 'phi_p range', 'range'),
+    ('contact_losses', 'contact losses', 'int'),
+)
+
+
+def _format(value, kind):
+    if value is None:
+        return 'never' if kind == 'settle' else '-'
+    if kind == 'bool':
+        return 'yes' if value else 'no'
+    if kind == 'int':
+        return str(value)
+    if kind == 'range':
+        return f'[{value[0]:.4g}, {value[1]:.4g}]'
+    if kind == 'mm':
+        return f'{value * 1e3:.3f}'
+    if kind == 'percent':
+        return f'{value:.1f}'
+    return f'{value:.3f}'
+
+
+def format_table(reports):
+    """Return the metrics of several bags side by side as a plain-text table."""
+    header = ['metric'] + [report.label for report in reports]
+    rows = [header]
+    for key, title, kind in ROWS:
+        rows.append([title] + [_format(getattr(r.metrics, key), kind) for r in reports])
+    widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
+    lines = []
+    for index, row in enumerate(rows):
+        cells = [row[0].ljust(widths[0])] + [c.rjust(w) for c, w in zip(row[1:], widths[1:])]
+        lines.append('  '.join(cells).rstrip())
+        if index == 0:
+            lines.append('  '.join('-' * w for w in widths))
+    notes = [f'{r.label}: {r.note}' for r in reports if r.note]
+    return '\n'.join(notes + lines) + '\n'
+
+
+def to_json(reports):
+    """Return the reports as JSON text."""
+    return json.dumps({'bags': [report.to_dict() for report in reports]}, indent=2)

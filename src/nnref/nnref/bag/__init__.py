@@ -1,0 +1,1 @@
+"""rosbag2-style MCAP files without rclpy: definitions, QoS metadata, writing."""

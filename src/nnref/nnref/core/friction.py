@@ -1,0 +1,40 @@
+"""Joint friction of the real robot (one of the paper's 'robot dynamic uncertainties')."""
+
+from dataclasses import dataclass
+import math
+
+
+@dataclass(frozen=True)
+class JointFriction:
+    """Viscous plus smoothed Coulomb friction per joint.
+
+    tau_f,i = viscous_i * qd_i + coulomb_i * tanh(qd_i / velocity_scale)   [N·m]
+
+    The tanh keeps the right-hand side smooth so that the RK4 integrator keeps its order; it
+    reaches 76 % of the Coulomb level at qd = velocity_scale.
+
+    Attributes
+    ----------
+    viscous: (b1, b2) [N·m·s/rad].
+    coulomb: (c1, c2) [N·m].
+    velocity_scale: smoothing velocity of the Coulomb term [rad/s].
+
+    """
+
+    viscous: tuple = (0.0, 0.0)
+    coulomb: tuple = (0.0, 0.0)
+    velocity_scale: float = 0.01
+
+    def __post_init__(self):
+        """Validate the friction coefficients."""
+        if len(self.viscous) != 2 or min(self.viscous) < 0.0:
+            raise ValueError(f'viscous friction must be two numbers >= 0: {self.viscous}')
+        if len(self.coulomb) != 2 or min(self.coulomb) < 0.0:
+            raise ValueError(f'coulomb friction must be two numbers >= 0: {self.coulomb}')
+        if not self.velocity_scale > 0.0:
+            raise ValueError(f'velocity_scale must be > 0: {self.velocity_scale}')
+
+    def torque(self, qd1, qd2):
+        """Return the friction torques (tau_f1, tau_f2) opposing the joint velocities."""
+        (b1, b2), (c1, c2), s = self.viscous, self.coulomb, self.velocity_scale
+        return (b1 * qd1 + c1 * math.tanh(qd1 / s), b2 * qd2 + c2 * math.tanh(qd2 / s))

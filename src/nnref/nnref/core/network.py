@@ -1,0 +1,133 @@
+"""Two-layer feed-forward network trained online by back-propagation (eqs. 23-26)."""
+
+from dataclasses import dataclass
+import math
+import random
+
+
+def bipolar_sigmoid(x):
+    """Return f(x) = (1 - exp(-x)) / (1 + exp(-x)) (eq. 26), which equals tanh(x / 2)."""
+    return math.tanh(0.5 * x)
+
+
+@dataclass(frozen=True)
+class NetworkConfig:
+    """Shape and learning constants of the network.
+
+    inputs: number of inputs (a constant bias input is added internally to both layers).
+    hidden: hidden units, paper: 6.
+    outputs: linear outputs, here 2: phi = [phi_p, phi_f].
+    learning_rates: eta per output of eq. (25) (the paper 'optimizes' eta; one per output).
+    momentum: alpha of eq. (25), paper: 0.9.
+    init_scale: initial weights are uniform in [-init_scale, init_scale] ('small values').
+    seed: seed of the weight initialization.
+    """
+
+    inputs: int = 6
+    hidden: int = 6
+    outputs: int = 2
+    learning_rates: tuple = (1e-3, 3e-4)
+    momentum: float = 0.9
+    init_scale: float = 0.03
+    seed: int = 1
+
+    def __post_init__(self):
+        """Validate the shape and learning constants."""
+        for name in ('inputs', 'hidden', 'outputs'):
+            if getattr(self, name) < 1:
+                raise ValueError(f'network size {name} must be >= 1: {getattr(self, name)}')
+        if len(self.learning_rates) != self.outputs or min(self.learning_rates) < 0.0:
+            raise ValueError(f'need {self.outputs} learning rates >= 0: {self.learning_rates}')
+        if not 0.0 <= self.momentum < 1.0:
+            raise ValueError(f'momentum must be in [0, 1): {self.momentum}')
+        if not self.init_scale >= 0.0:
+            raise ValueError(f'init_scale must be >= 0: {self.init_scale}')
+
+
+class NeuralNetwork:
+    """phi = W2 [f(W1 [u; 1]); 1] with f of eq. (26), linear outputs.
+
+    Weights are plain nested lists: W1 is hidden x (inputs + 1), W2 outputs x (hidden + 1),
+    the last column multiplying the bias input 1. Small fixed sizes make scalar Python
+    faster than numpy here (see docs/benchmarks.md).
+    """
+
+    def __init__(self, config=NetworkConfig()):
+        """Draw small seeded random initial weights."""
+        self.config = config
+        rng = random.Random(config.seed)
+        s = config.init_scale
+        self.w1 = [[rng.uniform(-s, s) for _ in range(config.inputs + 1)]
+                   for _ in range(config.hidden)]
+        self.w2 = [[rng.uniform(-s, s) for _ in range(config.hidden + 1)]
+                   for _ in range(config.outputs)]
+        self.dw1 = [[0.0] * (config.inputs + 1) for _ in range(config.hidden)]
+        self.dw2 = [[0.0] * (config.hidden + 1) for _ in range(config.outputs)]
+        self._input = None
+        self._hidden = None
+
+    def forward(self, u):
+        """Return phi for input vector u and remember the activations for ``update``."""
+        ub = list(u) + [1.0]
+        hb = [bipolar_sigmoid(sum(w * x for w, x in zip(row, ub))) for row in self.w1]
+        hb.append(1.0)
+        self._input, self._hidden = ub, hb
+        return [sum(w * h for w, h in zip(row, hb)) for row in self.w2]
+
+    def update(self, v):
+        """Apply one step of eq. (25) with training signal v at the last forward input.
+
+        Delta w(t) = eta [d phi / d w]^T v + alpha Delta w(t - 1), w += Delta w, i.e. gradient
+        descent on the objective J = v^T v / 2 of eq. (23) with dv/dw = -d phi/dw (eq. 24).
+        d phi_j / d W2[j][i] = h_i and d phi_j / d W1[i][k] = W2[j][i] f'(a_i) u_k, with
+        f'(a) = (1 - f(a)^2) / 2. Gradients use the weights that produced the last output.
+        """
+        if self._input is None:
+            raise RuntimeError('update() needs a forward() first')
+        ub, hb = self._input, self._hidden
+        alpha = self.config.momentum
+        ev = [eta * vj for eta, vj in zip(self.config.learning_rates, v)]
+        # Back-propagated signal at each hidden unit, with the pre-update output weights.
+        delta = [0.5 * (1.0 - hb[i] * hb[i]) * sum(ev[j] * self.w2[j][i] for j in range(len(ev)))
+                 for i in range(self.config.hidden)]
+        for j, row in enumerate(self.w2):
+            drow = self.dw2[j]
+            for i, h in enumerate(hb):
+                drow[i] = ev[j] * h + alpha * drow[i]
+                row[i] += drow[i]
+        for i, row in enumerate(self.w1):
+            drow = self.dw1[i]
+            di = delta[i]
+            for k, x in enumerate(ub):
+                drow[k] = di * x + alpha * drow[k]
+                row[k] += drow[k]
+
+    def output_gradient(self, u):
+        """Return d phi / d w at input u as (dW1, dW2) per output, for tests and analysis.
+
+        dW1[j][i][k] = d phi_j / d W1[i][k], dW2[j][i] = d phi_j / d W2[j][i] (zero for other
+        rows of W2).
+        """
+        ub = list(u) + [1.0]
+        hb = [bipolar_sigmoid(sum(w * x for w, x in zip(row, ub))) for row in self.w1] + [1.0]
+        d_w1 = [[[self.w2[j][i] * 0.5 * (1.0 - hb[i] * hb[i]) * x for x in ub]
+                 for i in range(self.config.hidden)] for j in range(self.config.outputs)]
+        d_w2 = [list(hb) for _ in range(self.config.outputs)]
+        return d_w1, d_w2
+
+    def weights(self):
+        """Return a deep copy of (W1, W2)."""
+        return [list(r) for r in self.w1], [list(r) for r in self.w2]
+
+    def set_weights(self, w1, w2):
+        """Replace the weights (shape-checked) and clear the momentum memory."""
+        c = self.config
+        if (len(w1) != c.hidden or any(len(r) != c.inputs + 1 for r in w1)
+                or len(w2) != c.outputs or any(len(r) != c.hidden + 1 for r in w2)):
+            raise ValueError('weight shapes do not match the network configuration')
+        self.w1 = [[float(x) for x in r] for r in w1]
+        self.w2 = [[float(x) for x in r] for r in w2]
+        self.dw1 = [[0.0] * (c.inputs + 1) for _ in range(c.hidden)]
+        self.dw2 = [[0.0] * (c.hidden + 1) for _ in range(c.outputs)]
+        self._input = None
+        self._hidden = None

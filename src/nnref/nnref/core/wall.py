@@ -1,0 +1,74 @@
+"""The environment: a stiff, frictionless wall normal to x (paper Sec. V-A, Fig. 3)."""
+
+from dataclasses import dataclass
+import math
+
+PROFILES = ('flat', 'sloped', 'sinusoidal')
+
+
+@dataclass(frozen=True)
+class Wall:
+    """Elastic wall whose surface is x = s(y); the robot is on the side x < s(y).
+
+    Profiles of the surface s(y):
+    - 'flat':        s(y) = position
+    - 'sloped':      s(y) = position + slope * y
+    - 'sinusoidal':  s(y) = position + amplitude * sin(2 pi y / wavelength)
+
+    Contact force F_e = K_e * d * n with the penetration along the surface normal
+    d = (x - s(y)) / sqrt(1 + s'(y)^2) and the unit normal n = (1, -s'(y)) / sqrt(1 + s'(y)^2),
+    zero out of contact (d <= 0). For the flat wall this is F_e = (K_e (x - position), 0), the
+    paper's F_e = -K_e E with E = X_e - X (eq. 6). F_e is the force the tool exerts on the wall;
+    the wall pushes back on the tool with -F_e.
+
+    Attributes
+    ----------
+    position: x of the surface at y = 0 [m].
+    stiffness: K_e [N/m], paper: 10,000 N/m (unknown to the controller).
+    profile, slope [-], amplitude [m], wavelength [m]: see above.
+
+    """
+
+    position: float = 0.5
+    stiffness: float = 10000.0
+    profile: str = 'flat'
+    slope: float = 0.0
+    amplitude: float = 0.0
+    wavelength: float = 0.2
+
+    def __post_init__(self):
+        """Validate the wall data."""
+        if self.profile not in PROFILES:
+            raise ValueError(f'profile must be one of {PROFILES}, got {self.profile!r}')
+        if not self.stiffness > 0.0:
+            raise ValueError(f'wall stiffness must be > 0 N/m: {self.stiffness}')
+        if not self.wavelength > 0.0:
+            raise ValueError(f'wall wavelength must be > 0 m: {self.wavelength}')
+
+    def surface(self, y):
+        """Return (s(y), s'(y)): the wall's x position and its slope at height y."""
+        if self.profile == 'flat':
+            return self.position, 0.0
+        if self.profile == 'sloped':
+            return self.position + self.slope * y, self.slope
+        k = 2.0 * math.pi / self.wavelength
+        return (self.position + self.amplitude * math.sin(k * y),
+                self.amplitude * k * math.cos(k * y))
+
+    def contact_force(self, x, y):
+        """Return the force (F_x, F_y) [N] the tool at (x, y) exerts on the wall."""
+        s, ds = self.surface(y)
+        gap = x - s
+        if gap <= 0.0:
+            return 0.0, 0.0
+        if ds == 0.0:
+            return self.stiffness * gap, 0.0
+        inv_norm2 = 1.0 / (1.0 + ds * ds)
+        magnitude = self.stiffness * gap * inv_norm2  # K_e * d / |(1, -s')|
+        return magnitude, -magnitude * ds
+
+    def potential_energy(self, x, y):
+        """Return the elastic energy K_e d^2 / 2 stored in the wall [J] (flat and sloped)."""
+        s, ds = self.surface(y)
+        gap = max(0.0, x - s)
+        return 0.5 * self.stiffness * gap * gap / (1.0 + ds * ds)

@@ -1,0 +1,84 @@
+"""What every nnref node shares: parameters into config, step clock, diagnostics, wall timers."""
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from nnref.nodes.interface import DIAGNOSTICS, StepClock
+from nnref.nodes.parameters import ConfigurationError, declare_and_read
+
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+
+
+class NnrefNode(Node):
+    """A Node whose configuration comes from declared parameters, with /diagnostics.
+
+    Subclasses call ``configure(specs, builder)``; keyword arguments go to rclpy's Node
+    (``context``, ``parameter_overrides``, ``cli_args``), so tests build nodes in one process.
+    """
+
+    def __init__(self, name, **kwargs):
+        """Create the node; sim time is on by default (lockstep)."""
+        overrides = list(kwargs.pop('parameter_overrides', None) or [])
+        if not any(p.name == 'use_sim_time' for p in overrides):
+            overrides.append(Parameter('use_sim_time', value=True))
+        super().__init__(name, parameter_overrides=overrides, **kwargs)
+        self.counters = {}
+        self.faults = {}
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        self.wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
+        self.last_step = -1
+
+    def configure(self, specs, builder=None):
+        """Declare and read ``specs``; return (values, builder(values)) or raise one line."""
+        values = declare_and_read(self, specs)
+        try:
+            config = builder(values) if builder is not None else None
+        except ValueError as exc:
+            raise ConfigurationError(str(exc)) from None
+        self.lockstep = values['timing'] == 'lockstep'
+        self.steps = StepClock(values['period'])
+        self.create_timer(1.0, self.publish_diagnostics, clock=self.wall_clock)
+        return values, config
+
+    def wall_timer(self, period, callback):
+        """Create a timer on the steady wall clock (it runs whatever sim time does)."""
+        return self.create_timer(period, callback, clock=self.wall_clock)
+
+    def wall_now(self):
+        """Return steady wall-clock time [s]."""
+        return self.wall_clock.now().nanoseconds * 1e-9
+
+    def count(self, key, n=1):
+        """Increment counter ``key`` reported in /diagnostics."""
+        self.counters[key] = self.counters.get(key, 0) + n
+
+    def set_fault(self, key, message, level=ERROR):
+        """Latch a fault and report it at once."""
+        first = key not in self.faults
+        self.faults[key] = (level, message)
+        if first:
+            self.get_logger().warning(f'{key}: {message}')
+            self.publish_diagnostics()
+
+    def clear_fault(self, key):
+        """Clear a latched fault and report it at once."""
+        if self.faults.pop(key, None) is not None:
+            self.get_logger().info(f'{key} cleared')
+            self.publish_diagnostics()
+
+    def publish_diagnostics(self):
+        """Publish this node's health, faults and counters, stamped with its last step."""
+        level = max([OK] + [lv for lv, _ in self.faults.values()])
+        message = '; '.join(f'{k}: {m}' for k, (_, m) in sorted(self.faults.items())) or 'ok'
+        status = DiagnosticStatus(level=level, name=self.get_name(), message=message,
+                                  hardware_id='nnref')
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in sorted(self.counters.items())]
+        status.values.append(KeyValue(key='last_step', value=str(self.last_step)))
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.steps.stamp(max(self.last_step, 0))
+        self._diag_pub.publish(msg)
+
+    def shutdown(self):
+        """Release resources before destruction (subclasses extend)."""

@@ -1,0 +1,216 @@
+"""The whole graph in one process on one executor (``ros2 run nnref graph``).
+
+Same nodes, same topics as the multi-process graph; used by the tests and by users who want
+a quick, deterministic run. A probe node records what crosses the topics.
+"""
+
+import argparse
+from dataclasses import dataclass
+import sys
+import time
+
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from nnref.core.model import TwoLinkArm
+from nnref.core.simulation import reference_array, SimulationResult
+from nnref.nodes.compensator_node import CompensatorNode
+from nnref.nodes.controller_node import ControllerNode
+from nnref.nodes.interface import (
+    CORRECTION,
+    DESIRED_TRAJECTORY,
+    JOINT_COMMAND,
+    JOINT_STATES,
+    reference_from_msg,
+    REFERENCE_TRAJECTORY,
+    STEP_QOS,
+    StepClock,
+    TARGET_WRENCH,
+    WRENCH,
+)
+from nnref.nodes.param_files import load_param_files, overrides_for, scenario_param_files
+from nnref.nodes.parameters import ConfigurationError
+from nnref.nodes.plant_node import PlantNode
+from nnref.nodes.trajectory_node import TrajectoryNode
+
+EXECUTORS = {'events': EventsExecutor, 'single': SingleThreadedExecutor}
+
+
+class Probe(Node):
+    """Stores every message of the interface topics by step index."""
+
+    def __init__(self, period, **kwargs):
+        """Subscribe to the interface topics."""
+        super().__init__('graph_probe', **kwargs)
+        self.steps = StepClock(period)
+        self.rows = {}
+        for topic, kind in ((JOINT_STATES, JointState), (WRENCH, WrenchStamped),
+                            (DESIRED_TRAJECTORY, MultiDOFJointTrajectory),
+                            (REFERENCE_TRAJECTORY, MultiDOFJointTrajectory),
+                            (TARGET_WRENCH, WrenchStamped), (JOINT_COMMAND, JointState),
+                            (CORRECTION, Vector3Stamped)):
+            self.create_subscription(kind, topic, self._store(topic), STEP_QOS)
+
+    def _store(self, topic):
+        def callback(msg):
+            self.rows.setdefault(self.steps.index(msg.header.stamp), {})[topic] = msg
+        return callback
+
+
+@dataclass
+class GraphRun:
+    """A finished in-process run: the series seen on the topics and the wall time."""
+
+    result: SimulationResult
+    wall_time: float
+    steps: int
+    counters: dict
+
+
+def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='events',
+              compensator=None, overrides=None, timeout=120.0, domain_id=None):
+    """Run the graph of ``scenario`` in-process for ``duration`` sim seconds.
+
+    compensator: None = run it when the scenario has one (compensated); True/False forces it.
+    overrides: {node: {param: value}} applied after the files. Returns a GraphRun; raises
+    TimeoutError if the run does not finish within ``timeout`` wall seconds.
+    """
+    files = param_files if param_files is not None else scenario_param_files(scenario)
+    merged = load_param_files(files)
+    extra = {n: dict(v) for n, v in (overrides or {}).items()}
+    use_compensator = scenario == 'compensated' if compensator is None else compensator
+    extra.setdefault('plant', {}).setdefault('duration', float(duration))
+    extra['plant'].setdefault('lockstep.wait_for_subscribers', 4 if use_compensator else 3)
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    nodes = []
+    try:
+        def make(cls, name):
+            node = cls(context=context,
+                       parameter_overrides=overrides_for(name, merged, extra.get(name)))
+            nodes.append(node)
+            return node
+
+        plant = make(PlantNode, 'plant')
+        make(TrajectoryNode, 'trajectory')
+        controller = make(ControllerNode, 'controller')
+        if use_compensator:
+            make(CompensatorNode, 'compensator')
+        else:
+            # Without a compensator the task's trajectory feeds the controller directly,
+            # like the remapping /desired_trajectory:=/controller/reference_trajectory.
+            nodes.append(_Relay(context))
+        probe = Probe(plant.config.period, context=context)
+        nodes.append(probe)
+        ex = EXECUTORS[executor](context=context)
+        for node in nodes:
+            ex.add_node(node)
+        start = time.perf_counter()
+        ex.spin_until_future_complete(plant.done, timeout_sec=timeout)
+        wall = time.perf_counter() - start
+        if not plant.done.done():
+            raise TimeoutError(f'graph did not finish {duration} s of sim time in {timeout} s')
+        # Let the probe take the last messages of the final step.
+        deadline = time.perf_counter() + 1.0
+        n = plant.total_steps
+        while time.perf_counter() < deadline and not _complete(probe, n - 1, use_compensator):
+            ex.spin_once(timeout_sec=0.01)
+        threshold = controller.config.contact_threshold
+        result = _series(probe, plant, n, use_compensator, threshold)
+        ex.shutdown()
+        counters = {node.get_name(): dict(node.counters) for node in nodes
+                    if hasattr(node, 'counters')}
+        return GraphRun(result=result, wall_time=wall, steps=n, counters=counters)
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+class _Relay(Node):
+    """The remapping of the task's trajectory onto the controller's reference topic.
+
+    rclpy nodes in one process cannot remap one publisher to two names, so the no-compensator
+    graph republishes /desired_trajectory unchanged on /controller/reference_trajectory.
+    """
+
+    def __init__(self, context):
+        super().__init__('reference_remap', context=context)
+        pub = self.create_publisher(MultiDOFJointTrajectory, REFERENCE_TRAJECTORY, STEP_QOS)
+        self.create_subscription(MultiDOFJointTrajectory, DESIRED_TRAJECTORY, pub.publish,
+                                 STEP_QOS)
+
+
+def _complete(probe, k, with_correction):
+    topics = {JOINT_STATES, WRENCH, DESIRED_TRAJECTORY, REFERENCE_TRAJECTORY, TARGET_WRENCH,
+              JOINT_COMMAND} | ({CORRECTION} if with_correction else set())
+    return topics <= set(probe.rows.get(k, {}))
+
+
+def _series(probe, plant, n, with_correction, threshold):
+    arm = TwoLinkArm(plant.config.arm)
+    rows = []
+    for k in range(n):
+        if not _complete(probe, k, with_correction):
+            missing = sorted({JOINT_STATES, WRENCH, DESIRED_TRAJECTORY, REFERENCE_TRAJECTORY,
+                              TARGET_WRENCH, JOINT_COMMAND} - set(probe.rows.get(k, {})))
+            raise RuntimeError(f'step {k}: no message on {", ".join(missing)}')
+        r = probe.rows[k]
+        js, wr = r[JOINT_STATES], r[WRENCH]
+        q = tuple(js.position)
+        x, y = arm.forward_kinematics(q)
+        phi = (r[CORRECTION].vector.y, r[CORRECTION].vector.x) if with_correction else (0.0, 0.0)
+        rows.append((probe.steps.time(k), *q, *js.velocity, wr.wrench.force.x,
+                     wr.wrench.force.y, x, y,
+                     *reference_array(reference_from_msg(r[DESIRED_TRAJECTORY])),
+                     *reference_array(reference_from_msg(r[REFERENCE_TRAJECTORY])),
+                     r[TARGET_WRENCH].wrench.force.x, *r[JOINT_COMMAND].effort, *phi))
+    a = np.array(rows, dtype=float).reshape(n, 26)
+    return SimulationResult(t=a[:, 0], q=a[:, 1:3], qd=a[:, 3:5], force=a[:, 5:7],
+                            tool=a[:, 7:9], desired=a[:, 9:15], reference=a[:, 15:21],
+                            desired_force=a[:, 21], tau=a[:, 22:24], phi=a[:, 24:26],
+                            contact=a[:, 5] > threshold)
+
+
+def main(args=None):
+    """Run one scenario in-process and print a summary line."""
+    parser = argparse.ArgumentParser(prog='ros2 run nnref graph',
+                                     description='Run the whole nnref graph in one process.')
+    parser.add_argument('--scenario', default='compensated',
+                        choices=('nominal', 'uncertain', 'compensated'))
+    parser.add_argument('--duration', type=float, default=5.0, help='sim time [s]')
+    parser.add_argument('--executor', default='events', choices=tuple(EXECUTORS))
+    parser.add_argument('--params-file', action='append', default=None,
+                        help='parameter files to use instead of the scenario files')
+    ns = parser.parse_args(sys.argv[1:] if args is None else args)
+    if not ns.duration > 0.0:
+        parser.error('--duration must be > 0')
+    try:
+        run = run_graph(ns.scenario, ns.duration, param_files=ns.params_file,
+                        executor=ns.executor)
+    except (ConfigurationError, TimeoutError) as exc:
+        print(f'graph: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    r = run.result
+    after = r.t >= 0.5
+    last = r.t >= r.t[-1] - 1.0
+    f_err = r.desired_force - r.force[:, 0]
+    y_err = r.desired[:, 1] - r.tool[:, 1]
+    print(f'{ns.scenario}: {run.steps} steps in {run.wall_time:.2f} s wall '
+          f'({run.steps * 0.005 / run.wall_time:.1f}x real time, {ns.executor} executor); '
+          f'RMS force error last 1 s {np.sqrt(np.mean(f_err[last] ** 2)):.3f} N; '
+          f'RMS y error after 0.5 s {1e3 * np.sqrt(np.mean(y_err[after] ** 2)):.3f} mm')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

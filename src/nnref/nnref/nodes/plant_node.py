@@ -1,0 +1,154 @@
+"""The plant node: the simulated robot, its wall and sensors, and the sim clock."""
+
+from geometry_msgs.msg import WrenchStamped
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from nnref.core.plant import Plant
+from nnref.nodes.base import NnrefNode, WARN
+from nnref.nodes.interface import (
+    CLOCK,
+    JOINT_COMMAND,
+    joint_state_msg,
+    JOINT_STATES,
+    STEP_QOS,
+    WRENCH,
+    wrench_msg,
+)
+from nnref.nodes.launching import run_node
+from nnref.nodes.parameters import Param
+from nnref.nodes.plant_params import plant_config, PLANT_PARAMS
+
+EXTRA_PARAMS = [
+    Param('lockstep.wait_for_subscribers', 1, 'lockstep: matched /joint_states subscriptions '
+          'to wait for before the first step', low=0, high=100),
+]
+
+
+class PlantNode(NnrefNode):
+    """Publishes /clock, /joint_states and /ft_sensor/wrench; applies /controller/joint_command.
+
+    Lockstep: step k is published, the plant waits for the command stamped t_k, integrates
+    and publishes step k + 1. A step without a command for ``lockstep.resend_timeout`` wall
+    seconds is published again (same stamp; the other nodes answer duplicates idempotently).
+    Realtime: a 200 Hz wall timer integrates the latest command, whatever arrived.
+    """
+
+    def __init__(self, **kwargs):
+        """Build the plant from parameters."""
+        super().__init__('plant', **kwargs)
+        values, self.config = self.configure(PLANT_PARAMS + EXTRA_PARAMS, plant_config)
+        self.plant = Plant(self.config)
+        self.total_steps = int(round(values['duration'] / self.config.period))
+        self._resend_timeout = values['lockstep.resend_timeout']
+        self._wait_for = values['lockstep.wait_for_subscribers']
+        self.done = Future()
+        self._clock_pub = self.create_publisher(ClockMsg, CLOCK, STEP_QOS)
+        self._js_pub = self.create_publisher(JointState, JOINT_STATES, STEP_QOS)
+        self._wrench_pub = self.create_publisher(WrenchStamped, WRENCH, STEP_QOS)
+        self.create_subscription(JointState, JOINT_COMMAND, self._on_command, STEP_QOS)
+        self._published_at = None
+        self._command = (0.0, 0.0)
+        self._command_step = -1
+        self._started = False
+        if self.lockstep:
+            self.wall_timer(0.005, self._lockstep_watch)
+        else:
+            self._tick_period = self.config.period
+            self._last_tick = None
+            self.wall_timer(self.config.period, self._realtime_tick)
+
+    def _finished(self):
+        return self.total_steps > 0 and self.plant.step_index >= self.total_steps
+
+    def _publish_step(self):
+        k = self.plant.step_index
+        m = self.plant.measure()
+        stamp = self.steps.stamp(k)
+        clock = ClockMsg()
+        clock.clock = stamp
+        self._clock_pub.publish(clock)
+        self._js_pub.publish(joint_state_msg(stamp, m.q, m.qd, m.effort))
+        self._wrench_pub.publish(wrench_msg(stamp, m.force))
+        self._published_at = self.wall_now()
+        self.last_step = k
+        self.count('steps_published')
+
+    def _finish(self):
+        if not self.done.done():
+            self.get_logger().info(f'finished {self.plant.step_index} steps '
+                                   f'(t = {self.plant.time:.3f} s)')
+            self.done.set_result(self.plant.step_index)
+
+    # --- lockstep ------------------------------------------------------------------------
+
+    def _lockstep_watch(self):
+        if self.done.done():
+            return
+        if not self._started:
+            if (self._js_pub.get_subscription_count() >= self._wait_for
+                    and self.count_publishers(JOINT_COMMAND) >= 1):
+                self._started = True
+                self._publish_step()
+            return
+        if self.wall_now() - self._published_at > self._resend_timeout:
+            self.count('steps_resent')
+            self.set_fault('command_timeout', f'no command for step {self.plant.step_index} '
+                           f'within {self._resend_timeout} s; re-publishing', level=WARN)
+            self._publish_step()
+
+    def _on_command(self, msg):
+        k = self.steps.index(msg.header.stamp)
+        if self.lockstep:
+            if not self._started or k != self.plant.step_index or self.done.done():
+                self.count('commands_ignored')
+                return
+            self.clear_fault('command_timeout')
+            self._apply(msg)
+            if self._finished():
+                self._finish()
+            else:
+                self._publish_step()
+        else:
+            self._command = self._checked(msg)
+            self._command_step = k
+
+    def _apply(self, msg):
+        self.plant.step(self._checked(msg))
+
+    def _checked(self, msg):
+        tau = tuple(msg.effort)
+        if len(tau) != 2 or not all(abs(t) < float('inf') for t in tau):
+            self.count('commands_rejected')
+            return (0.0, 0.0)
+        return tau
+
+    # --- realtime ------------------------------------------------------------------------
+
+    def _realtime_tick(self):
+        if self.done.done():
+            return
+        now = self.wall_now()
+        if self._last_tick is not None:
+            error = abs(now - self._last_tick - self._tick_period)
+            if error > 1e-3:
+                self.count('late_cycles')
+            if self._command_step != self.plant.step_index:
+                self.count('missed_commands')
+            self.plant.step(self._command)
+        self._last_tick = now
+        if self._finished():
+            self._finish()
+            return
+        self._publish_step()
+
+
+def main(args=None):
+    """Run the plant node until its duration is reached or it is stopped."""
+    return run_node(PlantNode, args, 'Two-link arm, wall and F/T sensor (sim clock).',
+                    until_done=True)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,205 @@
+"""Recorder node: writes the interface topics as serialized CDR to one rosbag2-style MCAP file.
+
+Subscriptions are raw (exact CDR bytes as received, so strict readers decode every message),
+reliable, volatile, keep_last(queue_depth). The channel of a topic is created at its first
+message, with the QoS profiles its publishers offer as rosbag2 'offered_qos_profiles' metadata.
+In sim-time mode (use_sim_time) the log time of a message is its leading stamp (header.stamp,
+or the clock value of /clock); messages without one, and all messages in wall-time mode, are
+logged with the node clock at reception.
+"""
+
+import importlib
+import os
+import signal
+import sys
+import time
+
+import rclpy
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from nnref.bag import definitions
+from nnref.bag.qos import QosDescription, to_yaml
+from nnref.bag.topics import INTERFACE_TYPES
+from nnref.bag.writer import BagWriter, stamp_ns
+from nnref.nodes.recorder_config import declare_recorder_parameters, RecorderConfigError
+
+
+class RecorderError(RuntimeError):
+    """The recorder cannot start (output exists, bad parameter, unknown type)."""
+
+
+def describe_qos(profile):
+    """Convert an rclpy QoSProfile to a plain QosDescription."""
+    def name(policy):
+        return policy.name.lower()
+
+    return QosDescription(
+        history=name(profile.history), depth=int(profile.depth),
+        reliability=name(profile.reliability), durability=name(profile.durability),
+        deadline_ns=profile.deadline.nanoseconds, lifespan_ns=profile.lifespan.nanoseconds,
+        liveliness=name(profile.liveliness),
+        liveliness_lease_duration_ns=profile.liveliness_lease_duration.nanoseconds,
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+def _import_message(type_name):
+    package, name = definitions.split_type_name(type_name)
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def _default_output():
+    return os.path.abspath(time.strftime('nnref_%Y%m%d_%H%M%S.mcap'))
+
+
+class RecorderNode(Node):
+    """Record topics to an MCAP file until close() (called by main on Ctrl-C / SIGTERM)."""
+
+    def __init__(self, config=None, *, node_name='recorder', **node_kwargs):
+        """Declare parameters (defaults from config), open the bag and subscribe.
+
+        Keyword arguments (context=, parameter_overrides=, ...) go to rclpy's Node.
+        Raises RecorderError when the bag cannot be opened or a parameter is invalid.
+        """
+        super().__init__(node_name, **node_kwargs)
+        try:
+            self.config = declare_recorder_parameters(self, config)
+        except RecorderConfigError as error:
+            raise RecorderError(str(error)) from error
+        self.sim_time = bool(self.get_parameter('use_sim_time').value)
+        output = self.config.output or _default_output()
+        try:
+            self.writer = BagWriter(output, overwrite=self.config.overwrite,
+                                    compression=self.config.compression,
+                                    chunk_size=self.config.chunk_size)
+        except (FileExistsError, OSError, ValueError) as error:
+            raise RecorderError(str(error) if isinstance(error, FileExistsError) else
+                                f'cannot open output {output}: {error}') from error
+        self.path = self.writer.path
+        self._qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.config.queue_depth,
+                               reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.VOLATILE)
+        self._types = {}
+        self._subscriptions_by_topic = {}
+        self._pending = []
+        for topic in self.config.topics:
+            topic = topic if topic.startswith('/') else '/' + topic
+            type_name = INTERFACE_TYPES.get(topic)
+            if type_name is None:
+                self._pending.append(topic)
+            else:
+                self._subscribe(topic, type_name)
+        self._flush_timer = self.create_timer(self.config.flush_period, self.writer.flush,
+                                              clock=rclpy.clock.Clock())
+        self._discovery_timer = None
+        if self._pending:
+            self._discovery_timer = self.create_timer(0.5, self._discover,
+                                                      clock=rclpy.clock.Clock())
+        self.get_logger().info(
+            f'recording {len(self.config.topics)} topics to {self.path} '
+            f'({"sim" if self.sim_time else "wall"} time, {self.config.compression})')
+
+    @property
+    def counts(self):
+        """Messages written per requested topic so far."""
+        return {topic: self.writer.counts.get(topic, 0)
+                for topic in list(self._types) + self._pending}
+
+    def _subscribe(self, topic, type_name):
+        try:
+            msg_type = _import_message(type_name)
+            stamped = definitions.first_field_is_stamp(type_name)
+        except (definitions.DefinitionError, ImportError, AttributeError) as error:
+            raise RecorderError(f'cannot record {topic}: {error}') from error
+        self._types[topic] = type_name
+
+        def on_message(data, topic=topic, type_name=type_name, stamped=stamped):
+            self._on_message(topic, type_name, stamped, data)
+
+        def on_incompatible(event, topic=topic):
+            self.get_logger().warning(
+                f'{topic}: a publisher offers an incompatible QoS '
+                f'(policy {event.last_policy_kind}); its messages are not recorded')
+
+        self._subscriptions_by_topic[topic] = self.create_subscription(
+            msg_type, topic, on_message, self._qos, raw=True,
+            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=on_incompatible))
+
+    def _discover(self):
+        known = dict(self.get_topic_names_and_types())
+        for topic in list(self._pending):
+            types = known.get(topic)
+            if types:
+                self._pending.remove(topic)
+                try:
+                    self._subscribe(topic, types[0])
+                except RecorderError as error:
+                    self.get_logger().error(str(error))
+        if not self._pending and self._discovery_timer is not None:
+            self._discovery_timer.cancel()
+
+    def _open_channel(self, topic, type_name):
+        offered = [describe_qos(info.qos_profile)
+                   for info in self.get_publishers_info_by_topic(topic)]
+        if not offered:
+            self.get_logger().warning(f'{topic}: publisher QoS unknown at first message')
+        self.writer.add_channel(topic, type_name, to_yaml(offered))
+
+    def _on_message(self, topic, type_name, stamped, data):
+        if self.writer.finished:
+            return
+        if not self.writer.has_channel(topic):
+            self._open_channel(topic, type_name)
+        log_time = stamp_ns(data) if self.sim_time and stamped else None
+        if log_time is None:
+            log_time = self.get_clock().now().nanoseconds
+        self.writer.write(topic, data, log_time)
+
+    def close(self):
+        """Finish the bag (summary, statistics) and log what was written; idempotent."""
+        if self.writer.finished:
+            return self.counts
+        self.writer.finish()
+        counts = self.counts
+        per_topic = ', '.join(f'{topic} {count}' for topic, count in counts.items())
+        self.get_logger().info(
+            f'wrote {sum(counts.values())} messages to {self.path}: {per_topic}')
+        return counts
+
+    def destroy_node(self):
+        """Finish the bag, then destroy the node."""
+        self.close()
+        super().destroy_node()
+
+
+def _request_shutdown(signum, frame):
+    # Runs between bytecodes of the main thread, never inside a write: shutting the context
+    # down makes spin raise ExternalShutdownException, and main's finally finishes the bag.
+    rclpy.try_shutdown()
+
+
+def main(args=None):
+    """Run the recorder until Ctrl-C or SIGTERM; exit 1 with one line when it cannot start."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _request_shutdown)
+    signal.signal(signal.SIGTERM, _request_shutdown)
+    node = None
+    try:
+        node = RecorderNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (RecorderError, rclpy.exceptions.ParameterException) as error:
+        print(f'recorder: error: {error}', file=sys.stderr)
+        raise SystemExit(1) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,90 @@
+"""Lint in the ROS ecosystem's style (ruff as ament_flake8/ament_pep257), shell and docker."""
+
+import ast
+from pathlib import Path
+import re
+import shutil
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+NODES = ['plant', 'controller', 'trajectory', 'compensator', 'recorder']
+SHELL_SCRIPTS = sorted(str(p.relative_to(ROOT)) for p in (ROOT / 'scripts').glob('*.sh')) + [
+    '.ci/run', 'docker/entrypoint.sh']
+
+
+def run(cmd, timeout=120):
+    """Run cmd in the repository root and return the CompletedProcess (text mode)."""
+    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout,
+                          stdin=subprocess.DEVNULL)
+
+
+def tool(name):
+    """Return the path of a lint tool installed from requirements.txt."""
+    found = shutil.which(name) or shutil.which(name, path=str(Path(sys.executable).parent))
+    assert found, f'{name} not found: it is pinned in requirements.txt (run scripts/setup.sh)'
+    return found
+
+
+def test_ruff_ament_style():
+    """Every Python file of src/, tests/ and scripts/ (the ros2 shim included) passes ruff."""
+    result = run([sys.executable, '-m', 'ruff', 'check', '--no-cache', '--output-format',
+                  'concise', 'src', 'tests', 'scripts', 'scripts/bin/ros2'])
+    assert result.returncode == 0, (
+        'ruff (ament style, pyproject.toml) found problems; `ruff check --fix` fixes the import '
+        'order:\n' + result.stdout + result.stderr)
+
+
+def test_ruff_config_is_ament_style():
+    tomllib = pytest.importorskip('tomllib')
+    config = tomllib.loads((ROOT / 'pyproject.toml').read_text())['tool']['ruff']
+    assert config['line-length'] == 99
+    assert config['lint']['flake8-quotes']['inline-quotes'] == 'single'
+    assert config['lint']['pydocstyle']['convention'] == 'pep257'
+    assert {'E', 'W', 'F', 'Q', 'D', 'I'} <= set(config['lint']['select'])
+
+
+def test_shell_scripts_shellcheck():
+    result = run([tool('shellcheck'), '-x', '-S', 'warning'] + SHELL_SCRIPTS)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+@pytest.mark.parametrize('script', [s for s in SHELL_SCRIPTS if s != 'scripts/env.sh'])
+def test_shell_scripts_strict_mode(script):
+    text = (ROOT / script).read_text()
+    assert text.startswith('#!/usr/bin/env bash\n'), script
+    assert re.search(r'^set -e\w*o pipefail$', text, flags=re.M), script
+
+
+def test_dockerfile_hadolint():
+    result = run([tool('hadolint'), '--no-color', 'docker/Dockerfile'])
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_dockerfile_copies_existing_paths():
+    copies = re.findall(r'^COPY\s+(.+)$', (ROOT / 'docker' / 'Dockerfile').read_text(),
+                        flags=re.M)
+    assert copies
+    for line in copies:
+        *sources, _dest = line.split()
+        for source in sources:
+            assert (ROOT / source).exists(), source
+
+
+def test_compose_runs_each_node_as_a_service():
+    compose = yaml.safe_load((ROOT / 'docker' / 'compose.yaml').read_text())
+    services = compose['services']
+    assert sorted(services) == sorted(NODES)
+    tree = ast.parse((ROOT / 'src' / 'nnref' / 'setup.py').read_text())
+    executables = next(
+        ast.literal_eval(node.value) for node in ast.walk(tree)
+        if isinstance(node, ast.Assign)
+        and any(isinstance(t, ast.Name) and t.id == 'EXECUTABLES' for t in node.targets))
+    for name, service in services.items():
+        assert service['command'][:4] == ['ros2', 'run', 'nnref', name]
+        assert name in executables
+        assert service['build']['dockerfile'] == 'docker/Dockerfile'
+        assert service['environment']['ROS_DOMAIN_ID']
