@@ -21,7 +21,7 @@ compensator:
       # hidden units
       hidden: 6
       # eta per output [phi_p, phi_f] (eq. 25)
-      learning_rates: [0.001, 0.0003]
+      learning_rates: [0.001, 0.0007]
       # alpha (eq. 25)
       momentum: 0.9
       # initial weights in [-s, s]
@@ -42,11 +42,13 @@ compensator:
       # k of v_f, free space
       free_space_stiffness: 2500.0
       # v_f in contact: eq. 19 or 22
-      contact_signal: 'force_error'
+      contact_signal: 'force_pd'
       # include finite-difference acceleration errors in v
       acceleration_terms: true
       # scale of v_f in free space
       free_space_scale: 0.04
+      # gain of the force-rate term of 'force_pd' [s]
+      rate_gain: 0.015
     scaling:
       # input scale of y_d [m]
       position: 0.1

@@ -85,7 +85,8 @@ def test_training_signals_match_eqs_19_to_21():
     The first step has no previous sample, so no finite-difference acceleration terms; the
     second step adds (error_dot_k - error_dot_{k-1}) / T.
     """
-    config = CompensatorConfig(mode='frozen')
+    config = CompensatorConfig(mode='frozen',
+                               training=TrainingSignalConfig(contact_signal='force_error'))
     t = config.training
     arm = TwoLinkArm(config.kinematics)
     comp = ReferenceCompensator(config)
@@ -108,10 +109,23 @@ def test_training_signals_match_eqs_19_to_21():
             v_f /= t.force_mass
             if previous is not None:
                 v_f += (big_e_dot - previous[1]) / config.period
-            v_f *= getattr(t, 'free_space_scale', 1.0)
+            v_f *= t.free_space_scale
             assert not comp.in_contact
         assert comp.training_signal == pytest.approx((v_p, v_f), rel=1e-12, abs=1e-12)
         previous = (eps_dot, big_e_dot)
+
+
+def test_default_contact_signal_is_eq19_plus_rate_gain_times_eq22():
+    """The default 'force_pd' signal is (F_d - F_e) + rate_gain d(F_d - F_e)/dt."""
+    config = CompensatorConfig(mode='frozen')
+    assert config.training.contact_signal == 'force_pd'
+    comp = ReferenceCompensator(config)
+    comp.step(measurement(0.0, force=(10.0, 0.0)), RAW, F_D)
+    assert comp.training_signal[1] == F_D - 10.0
+    comp.step(measurement(0.005, force=(14.0, 0.0)), RAW, F_D)
+    rate = ((F_D - 14.0) - (F_D - 10.0)) / 0.005
+    expected = (F_D - 14.0) + config.training.rate_gain * rate
+    assert comp.training_signal[1] == pytest.approx(expected, rel=1e-12)
 
 
 def test_force_rate_contact_signal_is_eq22():

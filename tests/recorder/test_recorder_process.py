@@ -120,3 +120,34 @@ def test_existing_output_is_refused(tmp_path):
     assert len(lines) == 1 and lines[0].startswith('recorder: error: output '), err
     assert 'exists' in lines[0] and 'Traceback' not in err
     assert path.read_bytes() == b'keep'
+
+
+def test_params_file(ros_context, tmp_path):
+    """config/recorder.yaml declares exactly the recorder's parameters and loads."""
+    import yaml
+
+    config = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'recorder.yaml')
+    with open(config) as stream:
+        parameters = yaml.safe_load(stream)['recorder']['ros__parameters']
+    import dataclasses
+
+    from nnref.nodes.recorder_config import RecorderConfig
+    assert set(parameters) == {f.name for f in dataclasses.fields(RecorderConfig)} | {
+        'use_sim_time'}
+    path = tmp_path / 'from_yaml.mcap'
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'nnref.nodes.recorder_node', '--ros-args',
+         '--params-file', config, '-p', f'output:={path}'],
+        env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 30.0
+        while not path.exists():
+            assert process.poll() is None, process.communicate()[1]
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        code, err = _stop(process, signal.SIGTERM)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert code == 0, err
+    assert 'recording 8 topics' in err and '(sim time, zstd)' in err

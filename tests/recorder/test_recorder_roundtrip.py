@@ -169,3 +169,35 @@ def test_refuses_to_overwrite(ros_context, tmp_path):
     node.destroy_node()
     with open(path, 'rb') as stream:
         assert make_reader(stream).get_summary() is not None
+
+
+def test_topic_outside_the_interface(ros_context, events_executor, tmp_path):
+    """A topic of unknown type is subscribed once its publisher shows the type."""
+    from mcap_ros2.reader import read_ros2_messages
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from nnref.nodes.recorder_config import RecorderConfig
+    from nnref.nodes.recorder_node import RecorderNode
+
+    path = tmp_path / 'extra.mcap'
+    recorder = RecorderNode(RecorderConfig(output=str(path), topics=('extra_topic',)),
+                            context=ros_context)
+    source = Node('extra_source', context=ros_context)
+    publisher = source.create_publisher(String, '/extra_topic', 10)
+    events_executor.add_node(recorder)
+    events_executor.add_node(source)
+    try:
+        _spin_until(events_executor, lambda: publisher.get_subscription_count() >= 1, 20.0)
+        for text in ('a', 'b', 'c'):
+            publisher.publish(String(data=text))
+        _spin_until(events_executor, lambda: recorder.counts == {'/extra_topic': 3}, 20.0)
+        recorder.close()
+    finally:
+        events_executor.remove_node(source)
+        events_executor.remove_node(recorder)
+        source.destroy_node()
+        recorder.destroy_node()
+    messages = list(read_ros2_messages(str(path)))
+    assert [m.ros_msg.data for m in messages] == ['a', 'b', 'c']
+    assert messages[0].schema.name == 'std_msgs/msg/String'

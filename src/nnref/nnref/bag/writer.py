@@ -79,6 +79,7 @@ class BagWriter:
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._schemas = {}
         self._channels = {}
+        self._encoders = {}
         self.counts = {}
         self.finished = False
 
@@ -120,11 +121,10 @@ class BagWriter:
         from mcap_ros2._dynamic import serialize_dynamic  # pure-Python CDR encoder
 
         self.add_channel(topic, type_name)
-        encoders = self.__dict__.setdefault('_encoders', {})
-        if type_name not in encoders:
+        if type_name not in self._encoders:
             text = definitions.message_definition(type_name)
-            encoders[type_name] = serialize_dynamic(type_name, text)[type_name]
-        data = encoders[type_name](message)
+            self._encoders[type_name] = serialize_dynamic(type_name, text)[type_name]
+        data = self._encoders[type_name](message)
         if log_time_ns is None:
             stamp = stamp_ns(data) if definitions.first_field_is_stamp(type_name) else None
             log_time_ns = time.time_ns() if stamp is None else stamp

@@ -18,7 +18,7 @@ from nnref.core.model import TwoLinkArm, TwoLinkParameters
 from nnref.core.network import NetworkConfig, NeuralNetwork
 
 MODES = ('learn', 'frozen', 'off')
-CONTACT_SIGNALS = ('force_error', 'force_rate')
+CONTACT_SIGNALS = ('force_error', 'force_rate', 'force_pd')
 
 
 def rewrite_reference(raw, phi_p, phi_f, in_contact):
@@ -38,8 +38,11 @@ class TrainingSignalConfig:
 
     Position direction (from eq. 18): v_p = [eps_dd] + (B eps_dot + K eps) / M.
     Force direction, free space (eq. 21): v_f = [E_dd] + (b E_dot + k E + F_d) / m.
-    Force direction, contact (eq. 19 or 22): v_f = F_d - F_e ('force_error', default) or
-    dF_d/dt - dF_e/dt ('force_rate', eq. 22 as printed).
+    Force direction, contact (eqs. 19 and 22): v_f = F_d - F_e ('force_error', eq. 19),
+    dF_d/dt - dF_e/dt ('force_rate', eq. 22 as printed) or, by default, their combination
+    (F_d - F_e) + rate_gain (dF_d/dt - dF_e/dt) ('force_pd', eq. 19 + rate_gain * eq. 22):
+    eq. 19 alone makes the network a pure integrator of the force error that diverges above
+    small learning rates; the rate term adds damping (see docs/paper_map.md).
     The bracketed acceleration terms are finite differences of the measured velocity errors
     and are used when ``acceleration_terms`` is true. v_f in free space is multiplied by
     ``free_space_scale`` (default B / K = 100 / 2500): phi_f acts through K in free space but
@@ -54,18 +57,21 @@ class TrainingSignalConfig:
     force_mass: float = 1.0
     force_damping: float = 100.0
     free_space_stiffness: float = 2500.0
-    contact_signal: str = 'force_error'
+    contact_signal: str = 'force_pd'
     acceleration_terms: bool = True
     free_space_scale: float = 0.04
+    rate_gain: float = 0.015
 
     def __post_init__(self):
         """Validate the training-signal constants."""
         if self.contact_signal not in CONTACT_SIGNALS:
             raise ValueError(f'contact_signal must be one of {CONTACT_SIGNALS}, '
                              f'got {self.contact_signal!r}')
-        for name in ('position_mass', 'force_mass'):
+        for name in ('position_mass', 'force_mass', 'free_space_scale'):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f'training-signal {name} must be > 0: {getattr(self, name)}')
+        if not self.rate_gain >= 0.0:
+            raise ValueError(f'training-signal rate_gain must be >= 0 s: {self.rate_gain}')
 
 
 @dataclass(frozen=True)
@@ -184,6 +190,10 @@ class ReferenceCompensator:
             v_f *= t.free_space_scale
         elif t.contact_signal == 'force_error':
             v_f = force_error
+        elif t.contact_signal == 'force_pd':
+            v_f = force_error
+            if prev is not None:
+                v_f += t.rate_gain * (force_error - prev[2]) * inv_dt
         else:
             v_f = 0.0 if prev is None else (force_error - prev[2]) * inv_dt
         return (v_p, v_f)

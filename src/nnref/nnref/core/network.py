@@ -26,7 +26,7 @@ class NetworkConfig:
     inputs: int = 6
     hidden: int = 6
     outputs: int = 2
-    learning_rates: tuple = (1e-3, 3e-4)
+    learning_rates: tuple = (1e-3, 7e-4)
     momentum: float = 0.9
     init_scale: float = 0.03
     seed: int = 1

@@ -38,6 +38,8 @@ COMPENSATOR_PARAMS = timing_params() + arm_params('kinematics', _comp.kinematics
           low=0.0, high=BIG),
     Param('training.contact_signal', _train.contact_signal, 'v_f in contact: eq. 19 or 22',
           choices=CONTACT_SIGNALS),
+    Param('training.rate_gain', _train.rate_gain, "gain of the force-rate term of 'force_pd' "
+          '[s]', low=0.0, high=BIG),
     Param('training.free_space_scale', _train.free_space_scale, 'scale of v_f in free space',
           low=1e-9, high=BIG),
     Param('training.acceleration_terms', _train.acceleration_terms,
@@ -73,7 +75,8 @@ def compensator_config(v):
             free_space_stiffness=v['training.free_space_stiffness'],
             contact_signal=v['training.contact_signal'],
             acceleration_terms=v['training.acceleration_terms'],
-            free_space_scale=v['training.free_space_scale']),
+            free_space_scale=v['training.free_space_scale'],
+            rate_gain=v['training.rate_gain']),
         scaling=InputScaling(position=v['scaling.position'], velocity=v['scaling.velocity'],
                              acceleration=v['scaling.acceleration'], force=v['scaling.force'],
                              error=v['scaling.error'], error_rate=v['scaling.error_rate']),

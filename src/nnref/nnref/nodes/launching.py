@@ -35,10 +35,11 @@ def run_node(node_class, args=None, description='', until_done=False):
         node = node_class()
         executor = EventsExecutor()
         executor.add_node(node)
-        if until_done:
-            executor.spin_until_future_complete(node.done)
-        else:
-            executor.spin()
+        # EventsExecutor.spin() and spin_until_future_complete() do not return when SIGINT or
+        # SIGTERM shuts the context down (rclpy Jazzy); a bounded spin_once loop does.
+        context = node.context
+        while context.ok() and not (until_done and node.done.done()):
+            executor.spin_once(timeout_sec=0.1)
     except ConfigurationError as exc:
         print(f'{node_class.__name__}: {exc}', file=sys.stderr)
         status = 2

@@ -16,6 +16,7 @@ import time
 
 import rclpy
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -70,15 +71,12 @@ class RecorderNode(Node):
         except RecorderConfigError as error:
             raise RecorderError(str(error)) from error
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
-        output = self.config.output or _default_output()
-        try:
-            self.writer = BagWriter(output, overwrite=self.config.overwrite,
-                                    compression=self.config.compression,
-                                    chunk_size=self.config.chunk_size)
-        except (FileExistsError, OSError, ValueError) as error:
-            raise RecorderError(str(error) if isinstance(error, FileExistsError) else
-                                f'cannot open output {output}: {error}') from error
-        self.path = self.writer.path
+        output = os.path.abspath(self.config.output or _default_output())
+        if os.path.exists(output) and not self.config.overwrite:
+            raise RecorderError(
+                f'output {output} exists; set overwrite:=true or choose another path')
+        self.path = output
+        self.writer = None
         self._qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.config.queue_depth,
                                reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.VOLATILE)
@@ -92,12 +90,20 @@ class RecorderNode(Node):
                 self._pending.append(topic)
             else:
                 self._subscribe(topic, type_name)
-        self._flush_timer = self.create_timer(self.config.flush_period, self.writer.flush,
+        self._flush_timer = self.create_timer(self.config.flush_period, self._flush,
                                               clock=rclpy.clock.Clock())
         self._discovery_timer = None
         if self._pending:
             self._discovery_timer = self.create_timer(0.5, self._discover,
                                                       clock=rclpy.clock.Clock())
+        # The file is opened last: once it exists, the node is complete.
+        try:
+            self.writer = BagWriter(output, overwrite=self.config.overwrite,
+                                    compression=self.config.compression,
+                                    chunk_size=self.config.chunk_size)
+        except (FileExistsError, OSError, ValueError) as error:
+            raise RecorderError(str(error) if isinstance(error, FileExistsError) else
+                                f'cannot open output {output}: {error}') from error
         self.get_logger().info(
             f'recording {len(self.config.topics)} topics to {self.path} '
             f'({"sim" if self.sim_time else "wall"} time, {self.config.compression})')
@@ -105,8 +111,12 @@ class RecorderNode(Node):
     @property
     def counts(self):
         """Messages written per requested topic so far."""
-        return {topic: self.writer.counts.get(topic, 0)
-                for topic in list(self._types) + self._pending}
+        written = self.writer.counts if self.writer is not None else {}
+        return {topic: written.get(topic, 0) for topic in list(self._types) + self._pending}
+
+    def _flush(self):
+        if self.writer is not None:
+            self.writer.flush()
 
     def _subscribe(self, topic, type_name):
         try:
@@ -149,7 +159,7 @@ class RecorderNode(Node):
         self.writer.add_channel(topic, type_name, to_yaml(offered))
 
     def _on_message(self, topic, type_name, stamped, data):
-        if self.writer.finished:
+        if self.writer is None or self.writer.finished:
             return
         if not self.writer.has_channel(topic):
             self._open_channel(topic, type_name)
@@ -160,7 +170,7 @@ class RecorderNode(Node):
 
     def close(self):
         """Finish the bag (summary, statistics) and log what was written; idempotent."""
-        if self.writer.finished:
+        if self.writer is None or self.writer.finished:
             return self.counts
         self.writer.finish()
         counts = self.counts
@@ -175,9 +185,15 @@ class RecorderNode(Node):
         super().destroy_node()
 
 
+_shutdown_requested = False
+
+
 def _request_shutdown(signum, frame):
     # Runs between bytecodes of the main thread, never inside a write: shutting the context
-    # down makes spin raise ExternalShutdownException, and main's finally finishes the bag.
+    # down makes spin return (or raise ExternalShutdownException); main's finally finishes
+    # the bag.
+    global _shutdown_requested
+    _shutdown_requested = True
     rclpy.try_shutdown()
 
 
@@ -192,9 +208,12 @@ def main(args=None):
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (RecorderError, rclpy.exceptions.ParameterException) as error:
+    except (RecorderError, ParameterException) as error:
         print(f'recorder: error: {error}', file=sys.stderr)
         raise SystemExit(1) from None
+    except Exception:  # noqa: B902 - a signal during start-up invalidates the context
+        if not _shutdown_requested:
+            raise
     finally:
         if node is not None:
             node.destroy_node()
