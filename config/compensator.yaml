@@ -69,3 +69,15 @@ compensator:
       load_path: ''
       # JSON file to save the weights to at exit ("" = none)
       save_path: ''
+    # Correction envelope and divergence guard (read-only at run time; see README 'Faults').
+    envelope:
+      # bounds of |phi_p| [m] and |phi_f| [m or m/s]
+      max_correction: [0.1, 0.5]
+      # largest change of phi_p, phi_f per control step
+      max_rate: [0.025, 0.1]
+      # weight norm above which the network has diverged
+      max_weight_norm: 100.0
+      # after divergence: last_good weights (frozen) or pass_through the raw trajectory
+      fallback: 'last_good'
+    # wall time without /joint_states before 'inputs lost' is reported [s]
+    sensor_timeout: 2.0

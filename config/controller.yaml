@@ -40,3 +40,41 @@ controller:
     lockstep:
       # lockstep: wall time to wait for the reference of a step before holding the last valid one [s]
       reference_timeout: 0.2
+      # lockstep: the wait per step while the reference is lost (short, so the run goes on; long enough for a restarted compensator to answer) [s]
+      lost_reference_timeout: 0.02
+    # wall time without /joint_states before 'sensors lost' is reported [s]
+    sensor_timeout: 2.0
+    # Safety limits (read-only at run time; see README 'Faults').
+    safety:
+      reference:
+        # frame every reference must be given in
+        frame_id: 'base_link'
+        # consecutive steps without a valid reference before the 'reference lost' fault latches
+        max_missed_steps: 10
+        # after 'reference lost': auto (follow fresh references again) or latch (hold until restart)
+        recovery: 'auto'
+        # consecutive fresh references that end 'reference lost' (recovery auto)
+        recovery_steps: 1
+        # largest reference position change per elapsed control step [m]
+        max_step: 0.05
+        # admissible annulus [r_min, r_max] around the base [m]
+        workspace_radius: [0.05, 0.79]
+        # admissible box [x_min, x_max, y_min, y_max] [m]
+        workspace_box: [-0.8, 0.8, -0.8, 0.8]
+        # largest reference speed [m/s]
+        max_velocity: 5.0
+        # largest reference acceleration [m/s^2]
+        max_acceleration: 100.0
+        # references stamped more steps ahead of the sensor data are rejected
+        max_lead_steps: 20
+      stop:
+        # protective stop when |F_e| exceeds it [N]
+        force_limit: 100.0
+        # Cartesian hold stiffness after a protective stop [N/m]
+        hold_stiffness: 1000.0
+        # Cartesian hold damping after a protective stop [N s/m]
+        hold_damping: 100.0
+        # hold point set back against the force [m]
+        retreat: 0.01
+      # larger (or negative) target forces are rejected [N]
+      max_desired_force: 80.0

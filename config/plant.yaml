@@ -53,3 +53,7 @@ plant:
       resend_timeout: 1.0
       # lockstep: matched /joint_states subscriptions to wait for before the first step
       wait_for_subscribers: 1
+    # wall time to wait once the subscribers are there, before the first step [s]
+    start_delay: 0.0
+    # log the sim time reached every this many sim seconds; 0 = never
+    progress_period: 1.0

@@ -250,14 +250,3 @@ def test_test_sh_fails_when_no_test_runs():
                   '-k', 'zz_no_such_test_zz', '-p', 'no:cacheprovider'], timeout=280)
     assert result.returncode == 1, result.stdout + result.stderr
     assert 'collected no tests' in result.stderr
-
-
-@pytest.mark.timeout(300)
-def test_demo_does_not_fake_output_while_unimplemented():
-    import importlib.util
-    if importlib.util.find_spec('nnref.nodes.graph') is not None:
-        pytest.skip('the graph exists: the demo is covered by its own tests')
-    result = run(['bash', str(ROOT / 'scripts' / 'demo.sh')], timeout=280)
-    assert result.returncode != 0
-    assert 'not implemented yet' in result.stderr
-    assert result.stdout == ''

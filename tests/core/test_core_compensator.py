@@ -12,6 +12,7 @@ from nnref.core.compensator import (
     rewrite_reference,
     TrainingSignalConfig,
 )
+from nnref.core.envelope import EnvelopeConfig
 from nnref.core.model import TwoLinkArm
 from nnref.core.network import NeuralNetwork
 from nnref.core.scenarios import scenario
@@ -141,7 +142,9 @@ def test_force_rate_contact_signal_is_eq22():
 
 def test_update_trains_the_previous_forward_pass():
     """Step k's training signal updates the weights at step k-1's input, then evaluates u_k."""
-    config = CompensatorConfig()
+    # Far from a real run, phi here leaves the default correction envelope: open it.
+    config = CompensatorConfig(envelope=EnvelopeConfig(max_correction=(1e9, 1e9),
+                                                       max_rate=(1e9, 1e9)))
     comp = ReferenceCompensator(config)
     shadow = NeuralNetwork(config.network)
     s = config.scaling

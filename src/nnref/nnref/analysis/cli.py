@@ -6,7 +6,7 @@ import sys
 from nnref.analysis.kinematics import LINK_LENGTHS
 from nnref.analysis.metrics import CONTACT_THRESHOLD_N
 from nnref.analysis.reader import BagError
-from nnref.analysis.report import analyze_bag, format_table, to_json
+from nnref.analysis.report import analyze_bag, format_markdown, format_table, to_json
 
 
 def build_parser():
@@ -16,6 +16,7 @@ def build_parser():
     parser.add_argument('bags', nargs='+', metavar='BAG', help='.mcap files')
     parser.add_argument('--json', action='store_true', help='print JSON instead of a table')
     parser.add_argument('--figures', metavar='DIR', help='write PNG figures to DIR')
+    parser.add_argument('--markdown', metavar='FILE', help='also write the table as Markdown')
     parser.add_argument('--label', action='append', metavar='NAME',
                         help='name of a bag in table and legends (once per bag, in order)')
     parser.add_argument('--contact-threshold', type=float, default=CONTACT_THRESHOLD_N,
@@ -51,6 +52,12 @@ def main(argv=None):
         if report.note:
             print(f'analyze: {report.path}: {report.note}', file=sys.stderr)
     print(to_json(reports) if args.json else format_table(reports), end='\n' if args.json else '')
+    if args.markdown:
+        try:
+            with open(args.markdown, 'w', encoding='utf-8') as f:
+                f.write(format_markdown(reports))
+        except OSError as error:
+            _fail(f'cannot write {args.markdown}: {error.strerror}')
     if args.figures:
         from nnref.analysis.figures import write_figures
 

@@ -109,6 +109,16 @@ def format_table(reports):
     return '\n'.join(notes + lines) + '\n'
 
 
+def format_markdown(reports):
+    """Return the metrics of several bags side by side as a Markdown table."""
+    lines = ['| metric | ' + ' | '.join(r.label for r in reports) + ' |',
+             '|---|' + '---:|' * len(reports)]
+    for key, title, kind in ROWS:
+        cells = [_format(getattr(r.metrics, key), kind) for r in reports]
+        lines.append(f'| {title} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
 def to_json(reports):
     """Return the reports as JSON text."""
     return json.dumps({'bags': [report.to_dict() for report in reports]}, indent=2)

@@ -98,6 +98,10 @@ def extract_signals(bag, link_lengths=LINK_LENGTHS):
         run.tool = Series(_times(joints), {'x': x, 'y': y, 'q1': q[:, 0], 'q2': q[:, 1]})
     run.desired = _trajectory_series(messages.get(topics.DESIRED_TRAJECTORY, []))
     run.reference = _trajectory_series(messages.get(topics.REFERENCE_TRAJECTORY, []))
+    if run.desired is None:
+        # Without a compensator the task's trajectory is remapped onto the controller's
+        # reference topic: the reference is the task.
+        run.desired = run.reference
     corrections = messages.get(topics.CORRECTION, [])
     if corrections:
         run.correction = Series(_times(corrections), {
@@ -110,4 +114,22 @@ def extract_signals(bag, link_lengths=LINK_LENGTHS):
         run.time_origin = earliest
         for s in series:
             s.t = s.t - earliest
+    return run
+
+
+def signals_from_simulation(result, with_correction):
+    """Build RunSignals from a core SimulationResult (the series a lockstep bag would hold).
+
+    A lockstep run of the graph equals the core simulation, so this gives the bag's metrics
+    without running the graph (used to check the published results).
+    """
+    t = result.t
+    run = RunSignals(force=Series(t, {'fx': result.force[:, 0]}),
+                     target=Series(t, {'fd': result.desired_force}))
+    x, y = tool_position(result.q, LINK_LENGTHS)
+    run.tool = Series(t, {'x': x, 'y': y, 'q1': result.q[:, 0], 'q2': result.q[:, 1]})
+    run.desired = Series(t, {'x': result.desired[:, 0], 'y': result.desired[:, 1]})
+    run.reference = Series(t, {'x': result.reference[:, 0], 'y': result.reference[:, 1]})
+    if with_correction:
+        run.correction = Series(t, {'phi_f': result.phi[:, 1], 'phi_p': result.phi[:, 0]})
     return run

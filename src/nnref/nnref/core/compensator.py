@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 import json
 import math
 
+from nnref.core.envelope import CorrectionEnvelope, DivergenceGuard, EnvelopeConfig
 from nnref.core.model import TwoLinkArm, TwoLinkParameters
 from nnref.core.network import NetworkConfig, NeuralNetwork
 
@@ -105,6 +106,7 @@ class CompensatorConfig:
     contact_threshold: contact space when the measured F_x exceeds it [N]; set it to the
         sealed controller's published threshold.
     kinematics: link data used for forward kinematics of the measured joint angles.
+    envelope: bounds of phi and its rate, weight-norm bound and divergence fallback.
     """
 
     mode: str = 'learn'
@@ -114,6 +116,7 @@ class CompensatorConfig:
     contact_threshold: float = 0.5
     kinematics: TwoLinkParameters = field(default_factory=TwoLinkParameters)
     period: float = 0.005
+    envelope: EnvelopeConfig = field(default_factory=EnvelopeConfig)
 
     def __post_init__(self):
         """Validate the configuration."""
@@ -137,6 +140,9 @@ class ReferenceCompensator:
         self.phi = (0.0, 0.0)  # (phi_p, phi_f)
         self.training_signal = (0.0, 0.0)
         self.in_contact = False
+        self.envelope = CorrectionEnvelope(config.envelope)
+        self.guard = DivergenceGuard(config.envelope)
+        self.guard.remember(self.network)
 
     def step(self, measurement, raw, desired_force):
         """Return the rewritten reference for one control step and update the network.
@@ -163,14 +169,26 @@ class ReferenceCompensator:
                                   desired_force)
         self._previous = (eps_dot, big_e_dot, force_error)
         self.training_signal = v
-        if c.mode == 'learn' and self.network._input is not None:
+        guard = self.guard
+        if c.mode == 'learn' and self.network._input is not None and not guard.tripped:
             self.network.update(v)
+            if guard.healthy(self.network.w1, self.network.w2):
+                guard.remember(self.network)
+            else:
+                guard.trip(self.network, 'weights not finite or above the norm bound')
+        self.in_contact = contact
+        if guard.tripped and c.envelope.fallback == 'pass_through':
+            self.phi = self.envelope.apply((0.0, 0.0))
+            return rewrite_reference(raw, self.phi[0], self.phi[1], contact)
         s = c.scaling
         u = (raw.y / s.position, raw.vy / s.velocity, raw.ay / s.acceleration,
              force_error / s.force, eps / s.error, eps_dot / s.error_rate)
-        phi_p, phi_f = self.network.forward(u)
-        self.phi = (phi_p, phi_f)
-        self.in_contact = contact
+        phi = self.network.forward(u)
+        if not (math.isfinite(phi[0]) and math.isfinite(phi[1])):
+            if not guard.tripped:
+                guard.trip(self.network, 'network output not finite')
+            phi = (0.0, 0.0)
+        phi_p, phi_f = self.phi = self.envelope.apply(phi)
         return rewrite_reference(raw, phi_p, phi_f, contact)
 
     def _training_signal(self, eps, eps_dot, big_e, big_e_dot, force_error, contact, f_d):
@@ -221,3 +239,7 @@ class ReferenceCompensator:
         if not finite:
             raise ValueError(f'weights in {path} are not finite')
         self.network.set_weights(w1, w2)
+        if not self.guard.healthy(self.network.w1, self.network.w2):
+            raise ValueError(f'weights in {path} exceed the weight-norm bound '
+                             f'{self.config.envelope.max_weight_norm}')
+        self.guard.remember(self.network)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import math
 
 from nnref.core.model import TwoLinkArm, TwoLinkParameters
+from nnref.core.supervisor import SafetyConfig
 
 NOMINAL_MODEL_KINDS = ('rigid_body', 'diagonal')
 
@@ -78,12 +79,15 @@ class ControllerConfig:
         F_x exceeds this value [N], in free space otherwise (decided every step from the
         force sensor alone; no hysteresis, no state).
     torque_limit: per-joint saturation of the commanded torque [N·m].
+    safety: reference watchdog and validation, protective stop and target limit, applied
+        around the law by ``nnref.core.supervisor.ControllerSupervisor``.
     """
 
     gains: ImpedanceGains = field(default_factory=ImpedanceGains)
     model: NominalModel = field(default_factory=NominalModel)
     contact_threshold: float = 0.5
     torque_limit: tuple = (200.0, 200.0)
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
 
     def __post_init__(self):
         """Validate the configuration."""

@@ -6,7 +6,9 @@ k at t_k = k * period runs in exactly the order the graph does:
 1. the plant reports its measurement at t_k;
 2. the task gives the raw desired reference and F_d at t_k;
 3. the compensator (if any) learns from the measurement and rewrites the reference;
-4. the controller computes tau_k from the measurement and the (rewritten) reference;
+4. the controller's supervisor validates the (rewritten) reference (``ReferenceGuard``) and
+   computes tau_k from the measurement and the reference it chose (hold on a miss, protective
+   stop on excessive force), exactly as the controller node does;
 5. the plant integrates tau_k over [t_k, t_{k+1}].
 """
 
@@ -17,6 +19,8 @@ import numpy as np
 from nnref.core.compensator import ReferenceCompensator
 from nnref.core.controller import ImpedanceController
 from nnref.core.plant import Plant
+from nnref.core.signals import ReferencePoint
+from nnref.core.supervisor import ControllerSupervisor
 from nnref.core.trajectory import TaskTrajectory
 
 
@@ -51,25 +55,43 @@ class SimulationResult:
 class ClosedLoop:
     """The objects of one scenario wired in the lockstep order above."""
 
-    def __init__(self, scenario):
-        """Instantiate plant, task, controller and (optional) compensator of ``scenario``."""
+    def __init__(self, scenario, reference_fault=None):
+        """Instantiate plant, task, controller and (optional) compensator of ``scenario``.
+
+        reference_fault: optional fault injection ``f(k, reference)`` returning what reaches
+        the controller at step k: a ReferencePoint, None (nothing arrives) or a
+        (frame_id, ReferencePoint) pair.
+        """
         self.scenario = scenario
         self.plant = Plant(scenario.plant)
         self.task = TaskTrajectory(scenario.task)
         self.controller = ImpedanceController(scenario.controller)
+        self.supervisor = ControllerSupervisor(scenario.controller, self.controller)
         self.compensator = (ReferenceCompensator(scenario.compensator)
                             if scenario.compensator is not None else None)
+        self.reference_fault = reference_fault
 
     def step(self):
-        """Run one control step; return (measurement, desired, reference, F_d, tau)."""
+        """Run one control step; return (measurement, desired, reference, F_d, tau).
+
+        reference is the one the controller used (the held one on a miss).
+        """
         m = self.plant.measure()
+        k = self.plant.step_index
         desired = self.task.sample(m.t)
         f_d = self.task.desired_force(m.t)
         reference = (self.compensator.step(m, desired, f_d)
                      if self.compensator is not None else desired)
-        tau = self.controller.compute(m.q, m.qd, m.force, reference, f_d)
+        sent = reference if self.reference_fault is None else self.reference_fault(k, reference)
+        if sent is not None:
+            frame, point = sent if isinstance(sent, tuple) else ('base_link', sent)
+            self.supervisor.offer(k, frame, point, k_now=k, k_done=k - 1)
+        tau = self.supervisor.step(k, m.q, m.qd, m.force, f_d)
+        if tau is None:  # nothing valid ever arrived: the node would not command either
+            tau = (0.0, 0.0)
+        used = self.supervisor.reference
         self.plant.step(tau)
-        return m, desired, reference, f_d, tau
+        return m, desired, used if used is not None else ReferencePoint(0.0, 0.0), f_d, tau
 
 
 def simulate(scenario, duration=5.0):

@@ -10,7 +10,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from nnref.core.compensator import ReferenceCompensator
-from nnref.nodes.base import NnrefNode
+from nnref.nodes.base import ERROR, NnrefNode, WARN
 from nnref.nodes.compensator_params import compensator_config, COMPENSATOR_PARAMS
 from nnref.nodes.interface import (
     CORRECTION,
@@ -33,8 +33,13 @@ class CompensatorNode(NnrefNode):
     """Rewrites /desired_trajectory into /controller/reference_trajectory (eq. 10 via phi).
 
     Lockstep: step k is processed when the joint state, wrench, desired point and target
-    wrench stamped t_k are all in. Realtime: on every joint state with the latest of the rest.
+    wrench stamped t_k are all in. Realtime: on every joint state with the latest of the rest,
+    if that is at most ``STALE_STEPS`` old. Without inputs it publishes nothing: it never
+    invents a reference. The correction envelope and the divergence guard of the core
+    compensator are reported in /diagnostics (counters, 'diverged' fault).
     """
+
+    STALE_STEPS = 10
 
     def __init__(self, **kwargs):
         """Build the compensator from parameters; load warm-start weights if asked."""
@@ -58,6 +63,9 @@ class CompensatorNode(NnrefNode):
         self.create_subscription(WrenchStamped, TARGET_WRENCH, self._on_target, STEP_QOS)
         self._inputs = ({}, {}, {}, {})  # joint states, wrenches, desired, targets by step
         self._cache = None
+        self._sensor_timeout = values['sensor_timeout']
+        self._last_sensor_wall = None
+        self.wall_timer(0.1, self._watch_inputs)
 
     def _store(self, slot, msg, value=None):
         k = self.steps.index(msg.header.stamp)
@@ -65,6 +73,16 @@ class CompensatorNode(NnrefNode):
         self._try_step(k)
 
     def _on_joint_state(self, msg):
+        k = self.steps.index(msg.header.stamp)
+        self._last_sensor_wall = self.wall_now()
+        self.clear_fault('inputs_lost')
+        if k < self.last_step:
+            self.count('time_jumps')
+            self.set_fault('time_jump', f'sensor time jumped back from step {self.last_step} '
+                           f'to {k} (plant restarted?)', level=WARN)
+            for store in self._inputs:
+                store.clear()
+            self.last_step, self._cache = -1, None
         self._store(0, msg)
 
     def _on_wrench(self, msg):
@@ -90,6 +108,10 @@ class CompensatorNode(NnrefNode):
             if not (stores[2] and stores[3]):
                 return
             js, wr = stores[0][k], stores[1][k]
+            newest = min(max(stores[2]), max(stores[3]))
+            if newest < k - self.STALE_STEPS:
+                self.count('steps_without_fresh_desired')
+                return  # the task stopped: do not invent references from an old point
             raw, f_d = stores[2][max(stores[2])], stores[3][max(stores[3])]
         elif k <= self.last_step:
             if k == self.last_step and self._cache is not None and k in stores[0]:
@@ -102,8 +124,15 @@ class CompensatorNode(NnrefNode):
             except KeyError:
                 return
         m = measurement_from_msgs(self.steps.time(k), js, wr)
-        reference = self.compensator.step(m, raw, f_d)
-        phi_p, phi_f = self.compensator.phi if self.config.mode != 'off' else (0.0, 0.0)
+        comp = self.compensator
+        tripped = comp.guard.tripped
+        reference = comp.step(m, raw, f_d)
+        phi_p, phi_f = comp.phi if self.config.mode != 'off' else (0.0, 0.0)
+        if comp.guard.tripped and not tripped:
+            fallback = self.config.envelope.fallback
+            self.set_fault('diverged', f'{comp.guard.reason} at step {k}: learning frozen, '
+                           + ('last good weights in use' if fallback == 'last_good'
+                              else 'raw trajectory passed through'), level=ERROR)
         stamp = self.steps.stamp(k)
         self._cache = (trajectory_msg(stamp, reference), correction_msg(stamp, phi_p, phi_f))
         self.last_step = k
@@ -112,6 +141,23 @@ class CompensatorNode(NnrefNode):
         for store in stores:
             for old in [key for key in store if key < k]:
                 del store[old]
+
+    def _watch_inputs(self):
+        last = self._last_sensor_wall
+        if last is not None and self.wall_now() - last > self._sensor_timeout:
+            self.count('input_timeouts')
+            self.set_fault('inputs_lost', f'no /joint_states for {self._sensor_timeout} s '
+                           f'(last step {self.last_step}): not publishing', level=WARN)
+            self._last_sensor_wall = None
+
+    def publish_diagnostics(self):
+        """Publish health, faults and counters, the envelope's and guard's included."""
+        comp = getattr(self, 'compensator', None)
+        if comp is not None:
+            self.counters['corrections_clamped'] = comp.envelope.clamped
+            self.counters['correction_rate_clamped'] = comp.envelope.rate_clamped
+            self.counters['divergence_trips'] = comp.guard.trip_count
+        super().publish_diagnostics()
 
     def _publish(self, reference_msg, phi_msg):
         self._phi_pub.publish(phi_msg)

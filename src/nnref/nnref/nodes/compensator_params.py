@@ -11,12 +11,14 @@ from nnref.core.compensator import (
     MODES,
     TrainingSignalConfig,
 )
+from nnref.core.envelope import EnvelopeConfig, FALLBACKS
 from nnref.core.network import NetworkConfig
 from nnref.nodes.common_params import arm_from, arm_params, BIG, timing_params
 from nnref.nodes.parameters import Param
 
 _net, _train, _scale, _comp = (NetworkConfig(), TrainingSignalConfig(), InputScaling(),
                                CompensatorConfig())
+_env = EnvelopeConfig()
 
 COMPENSATOR_PARAMS = timing_params() + arm_params('kinematics', _comp.kinematics, 'kinematic') + [
     Param('mode', _comp.mode, 'learn, frozen (no learning) or off (raw trajectory passes)',
@@ -56,6 +58,16 @@ COMPENSATOR_PARAMS = timing_params() + arm_params('kinematics', _comp.kinematics
           low=0.0, high=BIG),
     Param('weights.load_path', '', 'warm start: JSON weights to load at start ("" = none)'),
     Param('weights.save_path', '', 'JSON file to save the weights to at exit ("" = none)'),
+    Param('envelope.max_correction', tuple(_env.max_correction), 'bounds of |phi_p| [m] and '
+          '|phi_f| [m or m/s]', low=1e-9, high=BIG, length=2, read_only=True),
+    Param('envelope.max_rate', tuple(_env.max_rate), 'largest change of phi_p, phi_f per '
+          'control step', low=1e-9, high=BIG, length=2, read_only=True),
+    Param('envelope.max_weight_norm', _env.max_weight_norm, 'weight norm above which the '
+          'network has diverged', low=1e-9, high=BIG, read_only=True),
+    Param('envelope.fallback', _env.fallback, 'after divergence: last_good weights (frozen) '
+          'or pass_through the raw trajectory', choices=FALLBACKS, read_only=True),
+    Param('sensor_timeout', 2.0, "wall time without /joint_states before 'inputs lost' is "
+          'reported [s]', low=0.01, high=3600.0, read_only=True),
 ]
 
 
@@ -81,4 +93,8 @@ def compensator_config(v):
                              acceleration=v['scaling.acceleration'], force=v['scaling.force'],
                              error=v['scaling.error'], error_rate=v['scaling.error_rate']),
         contact_threshold=v['contact_threshold'], kinematics=arm_from(v, 'kinematics'),
-        period=v['period'])
+        period=v['period'],
+        envelope=EnvelopeConfig(max_correction=v['envelope.max_correction'],
+                                max_rate=v['envelope.max_rate'],
+                                max_weight_norm=v['envelope.max_weight_norm'],
+                                fallback=v['envelope.fallback']))

@@ -10,7 +10,8 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from nnref.core.controller import ImpedanceController
-from nnref.nodes.base import NnrefNode, WARN
+from nnref.core.supervisor import ControllerSupervisor
+from nnref.nodes.base import ERROR, NnrefNode, WARN
 from nnref.nodes.controller_params import controller_config, CONTROLLER_PARAMS
 from nnref.nodes.interface import (
     JOINT_COMMAND,
@@ -27,40 +28,55 @@ from nnref.nodes.launching import run_node
 
 
 class ControllerNode(NnrefNode):
-    """Computes tau_k from the sensors and the reference of step k (eqs. 8-10).
+    """Computes tau_k from the sensors and the reference of step k (eqs. 8-10), protected.
 
+    Every reference is validated on arrival by the ``ControllerSupervisor`` (frame, finite,
+    workspace, limits, rate, stamp); rejections are counted by reason in /diagnostics.
     Lockstep: waits until the joint state, the wrench, the reference and the target wrench
     stamped t_k have all arrived. If the reference or target of step k is missing for
-    ``lockstep.reference_timeout`` wall seconds, the last valid one is held.
-    Realtime: computes on every joint state with the latest of everything else.
+    ``lockstep.reference_timeout`` wall seconds (``lockstep.lost_reference_timeout`` once the
+    reference is lost), the last valid one is held; after
+    ``safety.reference.max_missed_steps`` misses 'reference_lost' latches.
+    Realtime: computes on every joint state with the latest valid reference and target.
+    A protective stop latches when |F_e| exceeds ``safety.stop.force_limit``.
     """
 
     def __init__(self, **kwargs):
-        """Build the sealed controller from parameters."""
+        """Build the sealed controller and its supervisor from parameters."""
         super().__init__('controller', **kwargs)
         values, self.config = self.configure(CONTROLLER_PARAMS, controller_config)
         self.controller = ImpedanceController(self.config)
+        self.supervisor = ControllerSupervisor(self.config, self.controller,
+                                               latest=not self.lockstep)
         self._timeout = values['lockstep.reference_timeout']
+        self._lost_timeout = values['lockstep.lost_reference_timeout']
+        self._sensor_timeout = values['sensor_timeout']
         self._pub = self.create_publisher(JointState, JOINT_COMMAND, STEP_QOS)
         self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, STEP_QOS)
         self.create_subscription(WrenchStamped, WRENCH, self._on_wrench, STEP_QOS)
         self.create_subscription(MultiDOFJointTrajectory, REFERENCE_TRAJECTORY,
                                  self._on_reference, STEP_QOS)
         self.create_subscription(WrenchStamped, TARGET_WRENCH, self._on_target, STEP_QOS)
-        self._joint_states, self._wrenches = {}, {}
-        self._references, self._targets = {}, {}
-        self._last_reference = None
-        self._last_target = None
+        self._joint_states, self._wrenches, self._targets = {}, {}, {}
+        self._sensor_step = None
         self._last_command = None
         self._waiting_since = None
+        self._last_sensor_wall = None
+        self._logged_reasons = set()
         if self.lockstep:
             self.wall_timer(0.002, self._check_timeout)
+        self.wall_timer(0.1, self._watch_sensors)
 
     def _on_joint_state(self, msg):
         k = self.steps.index(msg.header.stamp)
         if len(msg.position) != 2 or len(msg.velocity) != 2:
             self.count('joint_states_rejected')
             return
+        self._last_sensor_wall = self.wall_now()
+        self.clear_fault('sensors_lost')
+        if k < self.last_step:
+            self._restart(k)
+        self._sensor_step = k if self._sensor_step is None else max(self._sensor_step, k)
         self._joint_states[k] = msg
         self._try_step(k)
 
@@ -72,9 +88,19 @@ class ControllerNode(NnrefNode):
     def _on_reference(self, msg):
         k = self.steps.index(msg.header.stamp)
         try:
-            self._references[k] = reference_from_msg(msg)
+            point = reference_from_msg(msg)
         except (ValueError, IndexError):
-            self.count('references_rejected_malformed')
+            reason = self.supervisor.guard.reject('malformed')
+        else:
+            reason = self.supervisor.offer(
+                k, msg.header.frame_id, point, k_now=self._sensor_step,
+                k_done=self.last_step if self.last_step >= 0 else None)
+        if reason is not None:
+            self.count(f'references_rejected_{reason}')
+            if reason not in self._logged_reasons:
+                self._logged_reasons.add(reason)
+                self.get_logger().warning(f'reference stamped step {k} rejected ({reason}); '
+                                          'further rejections are counted in /diagnostics')
             return
         self._try_step(k)
 
@@ -86,14 +112,12 @@ class ControllerNode(NnrefNode):
     def _try_step(self, k, timed_out=False):
         if not self.lockstep:
             # A real cycle: compute once the sensor data of the newest step is complete,
-            # with the latest reference and target, whatever their step.
+            # with the latest valid reference and target, whatever their step.
             js, wr = self._joint_states.get(k), self._wrenches.get(k)
             if js is None or wr is None or k <= self.last_step:
                 return
-            self._hold_latest()
-            if self._last_reference is None or self._last_target is None:
-                return
-            self._compute(k, js, wr, self._last_reference, self._last_target)
+            target = self._targets[max(self._targets)] if self._targets else None
+            self._compute(k, js, wr, target)
             return
         if k <= self.last_step:
             if k == self.last_step and self._last_command is not None:
@@ -103,50 +127,94 @@ class ControllerNode(NnrefNode):
         js, wr = self._joint_states.get(k), self._wrenches.get(k)
         if js is None or wr is None:
             return
-        reference, target = self._references.get(k), self._targets.get(k)
-        if reference is None or target is None:
+        target = self._targets.get(k)
+        if not self.supervisor.guard.has(k) or target is None:
             if self._waiting_since is None:
                 self._waiting_since = (k, self.wall_now())
-            if not timed_out or self._last_reference is None or self._last_target is None:
+            if not timed_out or not self.supervisor.ready():
                 return
-            self.count('references_held')
-            self.set_fault('reference_late', f'no reference for step {k}: holding the last '
-                           'valid one', level=WARN)
-            reference = reference or self._last_reference
-            target = self._last_target if target is None else target
-        else:
-            self.clear_fault('reference_late')
-        self._compute(k, js, wr, reference, target)
+        self._compute(k, js, wr, target)
 
-    def _hold_latest(self):
-        if self._references:
-            self._last_reference = self._references[max(self._references)]
-        if self._targets:
-            self._last_target = self._targets[max(self._targets)]
-
-    def _compute(self, k, js, wr, reference, target):
+    def _compute(self, k, js, wr, target):
+        sup = self.supervisor
+        held = sup.guard.held
         m = measurement_from_msgs(self.steps.time(k), js, wr)
-        tau = self.controller.compute(m.q, m.qd, m.force, reference, target)
-        if self.controller.saturated:
-            self.count('torque_saturations')
+        tau = sup.step(k, m.q, m.qd, m.force, target)
+        if tau is None:
+            return  # no valid reference or target yet: nothing to command
         self._last_command = joint_command_msg(js.header.stamp, tau)
         self._pub.publish(self._last_command)
-        self._last_reference, self._last_target = reference, target
         self.last_step = k
         self._waiting_since = None
         self.count('commands')
-        for store in (self._joint_states, self._wrenches, self._references, self._targets):
-            for old in [key for key in store if key <= k]:
+        if sup.guard.held != held:
+            self.count('references_held')
+            self.set_fault('reference_late', f'no valid reference for step {k}: holding the '
+                           'last valid one', level=WARN)
+        else:
+            self.clear_fault('reference_late')
+        for event in sup.events:
+            if event == 'lost':
+                n = sup.guard.config.max_missed_steps
+                self.set_fault('reference_lost', f'no valid reference for {n} steps (at step '
+                               f'{k}): holding the last valid one, force regulation '
+                               'continues', level=ERROR)
+            elif event == 'recovered':
+                self.clear_fault('reference_lost')
+            elif event == 'stopped':
+                stop = sup.stop
+                self.set_fault('protective_stop', f'|F_e| = {stop.latch_force:.1f} N > '
+                               f'{stop.config.force_limit} N at step {k}: holding position '
+                               'with zero force demand until restart', level=ERROR)
+        for store in (self._joint_states, self._wrenches, self._targets):
+            for old in [key for key in store if key < k]:
                 del store[old]
+
+    def _restart(self, k):
+        """Start over after the sensor time jumped back (a restarted plant); keep any stop."""
+        self.count('time_jumps')
+        self.set_fault('time_jump', f'sensor time jumped back from step {self.last_step} to '
+                       f'{k} (plant restarted?): references reset', level=WARN)
+        self._joint_states.clear()
+        self._wrenches.clear()
+        self._targets.clear()
+        self.supervisor.guard.reset()
+        self.clear_fault('reference_lost')
+        self.clear_fault('reference_late')
+        self.last_step = -1
+        self._sensor_step = None
+        self._last_command = None
+        self._waiting_since = None
 
     def _check_timeout(self):
         if self._waiting_since is None:
             return
         k, since = self._waiting_since
+        timeout = self._lost_timeout if self.supervisor.guard.lost else self._timeout
         if k <= self.last_step:
             self._waiting_since = None
-        elif self.wall_now() - since > self._timeout:
+        elif self.wall_now() - since > timeout:
             self._try_step(k, timed_out=True)
+
+    def _watch_sensors(self):
+        last = self._last_sensor_wall
+        if last is not None and self.wall_now() - last > self._sensor_timeout:
+            self.count('sensor_timeouts')
+            self.set_fault('sensors_lost', f'no /joint_states for {self._sensor_timeout} s '
+                           f'(last step {self.last_step}): not commanding', level=ERROR)
+            self._last_sensor_wall = None
+
+    def publish_diagnostics(self):
+        """Publish health, faults and counters, the supervisor's counters included."""
+        sup = getattr(self, 'supervisor', None)
+        if sup is not None:
+            for reason, n in sup.guard.rejections.items():
+                self.counters[f'references_rejected_{reason}'] = n
+            self.counters['references_held'] = sup.guard.held
+            self.counters['reference_lost_events'] = sup.guard.lost_events
+            self.counters.update(sup.counters)
+            self.counters['protective_stop'] = int(sup.stop.latched)
+        super().publish_diagnostics()
 
 
 def main(args=None):

@@ -41,6 +41,8 @@ from nnref.nodes.plant_node import PlantNode
 from nnref.nodes.trajectory_node import TrajectoryNode
 
 EXECUTORS = {'events': EventsExecutor, 'single': SingleThreadedExecutor}
+REMAP_TO_CONTROLLER = ['--ros-args', '-r', f'{DESIRED_TRAJECTORY}:={REFERENCE_TRAJECTORY}']
+REQUIRED = (JOINT_STATES, WRENCH, REFERENCE_TRAJECTORY, TARGET_WRENCH, JOINT_COMMAND)
 
 
 class Probe(Node):
@@ -92,21 +94,18 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
     rclpy.init(context=context, domain_id=domain_id)
     nodes = []
     try:
-        def make(cls, name):
-            node = cls(context=context,
+        def make(cls, name, cli_args=()):
+            node = cls(context=context, cli_args=list(cli_args), use_global_arguments=False,
                        parameter_overrides=overrides_for(name, merged, extra.get(name)))
             nodes.append(node)
             return node
 
         plant = make(PlantNode, 'plant')
-        make(TrajectoryNode, 'trajectory')
+        # Without a compensator the task's trajectory is the controller's reference.
+        make(TrajectoryNode, 'trajectory', [] if use_compensator else REMAP_TO_CONTROLLER)
         controller = make(ControllerNode, 'controller')
         if use_compensator:
             make(CompensatorNode, 'compensator')
-        else:
-            # Without a compensator the task's trajectory feeds the controller directly,
-            # like the remapping /desired_trajectory:=/controller/reference_trajectory.
-            nodes.append(_Relay(context))
         probe = Probe(plant.config.period, context=context)
         nodes.append(probe)
         ex = EXECUTORS[executor](context=context)
@@ -134,24 +133,12 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
         rclpy.try_shutdown(context=context)
 
 
-class _Relay(Node):
-    """The remapping of the task's trajectory onto the controller's reference topic.
-
-    rclpy nodes in one process cannot remap one publisher to two names, so the no-compensator
-    graph republishes /desired_trajectory unchanged on /controller/reference_trajectory.
-    """
-
-    def __init__(self, context):
-        super().__init__('reference_remap', context=context)
-        pub = self.create_publisher(MultiDOFJointTrajectory, REFERENCE_TRAJECTORY, STEP_QOS)
-        self.create_subscription(MultiDOFJointTrajectory, DESIRED_TRAJECTORY, pub.publish,
-                                 STEP_QOS)
+def _required(with_compensator):
+    return set(REQUIRED) | ({CORRECTION, DESIRED_TRAJECTORY} if with_compensator else set())
 
 
-def _complete(probe, k, with_correction):
-    topics = {JOINT_STATES, WRENCH, DESIRED_TRAJECTORY, REFERENCE_TRAJECTORY, TARGET_WRENCH,
-              JOINT_COMMAND} | ({CORRECTION} if with_correction else set())
-    return topics <= set(probe.rows.get(k, {}))
+def _complete(probe, k, with_compensator):
+    return _required(with_compensator) <= set(probe.rows.get(k, {}))
 
 
 def _series(probe, plant, n, with_correction, threshold):
@@ -159,17 +146,17 @@ def _series(probe, plant, n, with_correction, threshold):
     rows = []
     for k in range(n):
         if not _complete(probe, k, with_correction):
-            missing = sorted({JOINT_STATES, WRENCH, DESIRED_TRAJECTORY, REFERENCE_TRAJECTORY,
-                              TARGET_WRENCH, JOINT_COMMAND} - set(probe.rows.get(k, {})))
+            missing = sorted(_required(with_correction) - set(probe.rows.get(k, {})))
             raise RuntimeError(f'step {k}: no message on {", ".join(missing)}')
         r = probe.rows[k]
+        desired = r.get(DESIRED_TRAJECTORY, r[REFERENCE_TRAJECTORY])
         js, wr = r[JOINT_STATES], r[WRENCH]
         q = tuple(js.position)
         x, y = arm.forward_kinematics(q)
         phi = (r[CORRECTION].vector.y, r[CORRECTION].vector.x) if with_correction else (0.0, 0.0)
         rows.append((probe.steps.time(k), *q, *js.velocity, wr.wrench.force.x,
                      wr.wrench.force.y, x, y,
-                     *reference_array(reference_from_msg(r[DESIRED_TRAJECTORY])),
+                     *reference_array(reference_from_msg(desired)),
                      *reference_array(reference_from_msg(r[REFERENCE_TRAJECTORY])),
                      r[TARGET_WRENCH].wrench.force.x, *r[JOINT_COMMAND].effort, *phi))
     a = np.array(rows, dtype=float).reshape(n, 26)

@@ -23,6 +23,10 @@ from nnref.nodes.plant_params import plant_config, PLANT_PARAMS
 EXTRA_PARAMS = [
     Param('lockstep.wait_for_subscribers', 1, 'lockstep: matched /joint_states subscriptions '
           'to wait for before the first step', low=0, high=100),
+    Param('start_delay', 0.0, 'wall time to wait once the subscribers are there, before the '
+          'first step, so that every other endpoint is matched too [s]', low=0.0, high=60.0),
+    Param('progress_period', 1.0, 'log the sim time reached every this many sim seconds; '
+          '0 = never', low=0.0, high=1e6),
 ]
 
 
@@ -43,6 +47,10 @@ class PlantNode(NnrefNode):
         self.total_steps = int(round(values['duration'] / self.config.period))
         self._resend_timeout = values['lockstep.resend_timeout']
         self._wait_for = values['lockstep.wait_for_subscribers']
+        self._start_delay = values['start_delay']
+        self._ready_since = None
+        period = self.config.period
+        self._progress_steps = int(round(values['progress_period'] / period))
         self.done = Future()
         self._clock_pub = self.create_publisher(ClockMsg, CLOCK, STEP_QOS)
         self._js_pub = self.create_publisher(JointState, JOINT_STATES, STEP_QOS)
@@ -59,6 +67,15 @@ class PlantNode(NnrefNode):
             self._last_tick = None
             self.wall_timer(self.config.period, self._realtime_tick)
 
+    def _ready(self):
+        if (self._js_pub.get_subscription_count() < self._wait_for
+                or self.count_publishers(JOINT_COMMAND) < 1):
+            self._ready_since = None
+            return False
+        if self._ready_since is None:
+            self._ready_since = self.wall_now()
+        return self.wall_now() - self._ready_since >= self._start_delay
+
     def _finished(self):
         return self.total_steps > 0 and self.plant.step_index >= self.total_steps
 
@@ -74,6 +91,8 @@ class PlantNode(NnrefNode):
         self._published_at = self.wall_now()
         self.last_step = k
         self.count('steps_published')
+        if self._progress_steps and k and k % self._progress_steps == 0:
+            self.get_logger().info(f'sim time {self.steps.time(k):.2f} s')
 
     def _finish(self):
         if not self.done.done():
@@ -87,9 +106,9 @@ class PlantNode(NnrefNode):
         if self.done.done():
             return
         if not self._started:
-            if (self._js_pub.get_subscription_count() >= self._wait_for
-                    and self.count_publishers(JOINT_COMMAND) >= 1):
+            if self._ready():
                 self._started = True
+                self.get_logger().info(f'starting: {self.total_steps} steps in lockstep')
                 self._publish_step()
             return
         if self.wall_now() - self._published_at > self._resend_timeout:
@@ -129,6 +148,12 @@ class PlantNode(NnrefNode):
     def _realtime_tick(self):
         if self.done.done():
             return
+        if not self._started:
+            self._started = self._ready()
+            if not self._started:
+                return
+            self.get_logger().info(f'starting: {self.total_steps} steps at '
+                                   f'{1.0 / self.config.period:.0f} Hz wall clock')
         now = self.wall_now()
         if self._last_tick is not None:
             error = abs(now - self._last_tick - self._tick_period)

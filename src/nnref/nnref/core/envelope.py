@@ -1,0 +1,105 @@
+"""Correction envelope and divergence guard of the reference compensator (ROS-free).
+
+The compensator's own protection, before anything reaches the sealed controller:
+
+- ``CorrectionEnvelope`` clamps |phi| and its change per control step to configured bounds
+  (per output [phi_p, phi_f]); clamping is counted. Inside the bounds phi passes unchanged,
+  bit for bit.
+- ``DivergenceGuard`` watches the network: non-finite weights or outputs, or a weight norm
+  above ``max_weight_norm``, trip it. Tripped, learning is frozen and the compensator falls
+  back to the last good weights ('last_good') or passes the raw trajectory through
+  ('pass_through'); it stays tripped until restart.
+
+The defaults never bind a normal run (the compensated 20 s run stays below a tenth of each).
+"""
+
+from dataclasses import dataclass
+import math
+
+FALLBACKS = ('last_good', 'pass_through')
+
+
+@dataclass(frozen=True)
+class EnvelopeConfig:
+    """Bounds of the correction and of the network.
+
+    max_correction: (|phi_p| [m], |phi_f| [m in free space, m/s in contact]) bounds.
+    max_rate: largest change of (phi_p, phi_f) per control step.
+    max_weight_norm: Frobenius norm of all weights above which the network has diverged.
+    fallback: what a tripped guard does: 'last_good' weights, frozen, or 'pass_through'.
+    """
+
+    max_correction: tuple = (0.1, 0.5)
+    max_rate: tuple = (0.025, 0.1)
+    max_weight_norm: float = 100.0
+    fallback: str = 'last_good'
+
+    def __post_init__(self):
+        """Validate the bounds."""
+        if len(self.max_correction) != 2 or not min(self.max_correction) > 0.0:
+            raise ValueError(f'max_correction must be two numbers > 0: {self.max_correction}')
+        if len(self.max_rate) != 2 or not min(self.max_rate) > 0.0:
+            raise ValueError(f'max_rate must be two numbers > 0: {self.max_rate}')
+        if not self.max_weight_norm > 0.0:
+            raise ValueError(f'max_weight_norm must be > 0: {self.max_weight_norm}')
+        if self.fallback not in FALLBACKS:
+            raise ValueError(f'fallback must be one of {FALLBACKS}, got {self.fallback!r}')
+
+
+class CorrectionEnvelope:
+    """Clamps phi = (phi_p, phi_f) in magnitude and rate; counts what it clamps."""
+
+    def __init__(self, config=EnvelopeConfig()):
+        """Start from phi = 0."""
+        self.config = config
+        self.previous = (0.0, 0.0)
+        self.clamped = 0
+        self.rate_clamped = 0
+
+    def apply(self, phi):
+        """Return phi within the envelope (unchanged, bit for bit, when inside it)."""
+        out = []
+        for value, prev, bound, rate in zip(phi, self.previous, self.config.max_correction,
+                                            self.config.max_rate):
+            if value > bound or value < -bound:
+                value = bound if value > 0.0 else -bound
+                self.clamped += 1
+            if value - prev > rate or prev - value > rate:
+                value = prev + rate if value > prev else prev - rate
+                self.rate_clamped += 1
+            out.append(value)
+        self.previous = (out[0], out[1])
+        return self.previous
+
+
+def weight_norm(w1, w2):
+    """Return the Frobenius norm of all weights (inf/nan when one is not finite)."""
+    return math.sqrt(sum(x * x for row in list(w1) + list(w2) for x in row))
+
+
+class DivergenceGuard:
+    """Keeps the last good weights and trips on non-finite or exploding weights/outputs."""
+
+    def __init__(self, config=EnvelopeConfig()):
+        """Not tripped; no good weights yet (``remember`` takes them)."""
+        self.config = config
+        self.tripped = False
+        self.reason = ''
+        self.trip_count = 0
+        self.good = None
+
+    def healthy(self, w1, w2):
+        """Return True if the weights are finite and within the norm bound."""
+        norm = weight_norm(w1, w2)
+        return math.isfinite(norm) and norm <= self.config.max_weight_norm
+
+    def remember(self, network):
+        """Take a copy of the network's current weights as the last good ones."""
+        self.good = network.weights()
+
+    def trip(self, network, reason):
+        """Trip: record the reason and restore the last good weights (if any)."""
+        self.tripped, self.reason = True, reason
+        self.trip_count += 1
+        if self.good is not None:
+            network.set_weights(*self.good)

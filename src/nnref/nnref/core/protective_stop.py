@@ -1,0 +1,84 @@
+"""Protective stop of the sealed controller on excessive contact force (ROS-free).
+
+When the measured contact force |F_e| exceeds ``force_limit`` (default 100 N, well below the
+140 N quasi-static range that ISO/TS 15066 gives for the hands) the stop latches and the
+controller leaves its force-tracking law for a compliant Cartesian position hold with zero force
+demand:
+
+    X_hold = X_latch - retreat * F_e / |F_e|        (a small step back, away from the contact)
+    tau    = J(q)^T (K_h (X_hold - X) - B_h Xdot)
+
+The hold needs no dynamic model (it is a passive spring-damper about a fixed point, stable for
+any inertia), so it behaves the same with the exact and with the unknown model. The soft spring
+K_h lets the environment push the tool back instead of clamping it where the force peaked; the
+retreat lifts the tool off a stiff contact. The stop stays latched until the controller is
+restarted (a protective stop needs an operator); the torque is still saturated per joint.
+"""
+
+from dataclasses import dataclass
+import math
+
+
+@dataclass(frozen=True)
+class ProtectiveStopConfig:
+    """Limit and hold gains of the protective stop.
+
+    force_limit: |F_e| [N] above which the stop latches.
+    hold_stiffness: K_h [N/m] of the Cartesian hold; hold_damping: B_h [N s/m].
+    retreat: distance [m] the hold point is moved back against the measured force.
+    """
+
+    force_limit: float = 100.0
+    hold_stiffness: float = 1000.0
+    hold_damping: float = 100.0
+    retreat: float = 0.01
+
+    def __post_init__(self):
+        """Validate the limit and the gains."""
+        if not self.force_limit > 0.0:
+            raise ValueError(f'force_limit must be > 0 N: {self.force_limit}')
+        for name in ('hold_stiffness', 'hold_damping', 'retreat'):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f'{name} must be >= 0: {getattr(self, name)}')
+
+
+class ProtectiveStop:
+    """Latches on excessive force and then computes the hold torque."""
+
+    def __init__(self, config=ProtectiveStopConfig()):
+        """Start unlatched."""
+        self.config = config
+        self.latched = False
+        self.latch_step = None
+        self.latch_force = 0.0
+        self.hold = None
+
+    def check(self, k, force, tool):
+        """Latch if |force| exceeds the limit at step k; return True on the latching step.
+
+        A non-finite force reading latches too: the controller cannot regulate what it cannot
+        measure.
+        """
+        if self.latched:
+            return False
+        fx, fy = force
+        magnitude = math.hypot(fx, fy)
+        if math.isfinite(magnitude) and magnitude <= self.config.force_limit:
+            return False
+        self.latched, self.latch_step, self.latch_force = True, k, magnitude
+        x, y = tool
+        if math.isfinite(magnitude) and magnitude > 0.0:
+            r = self.config.retreat / magnitude
+            self.hold = (x - r * fx, y - r * fy)
+        else:
+            self.hold = (x, y)
+        return True
+
+    def torque(self, tool, velocity, jacobian):
+        """Return the hold torque J^T (K_h (X_hold - X) - B_h Xdot) (two scalars)."""
+        c = self.config
+        (x, y), (vx, vy) = tool, velocity
+        j11, j12, j21, j22 = jacobian
+        fx = c.hold_stiffness * (self.hold[0] - x) - c.hold_damping * vx
+        fy = c.hold_stiffness * (self.hold[1] - y) - c.hold_damping * vy
+        return j11 * fx + j21 * fy, j12 * fx + j22 * fy

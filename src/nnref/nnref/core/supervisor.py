@@ -1,0 +1,112 @@
+"""The sealed controller with its protections: reference guard, protective stop, saturation.
+
+``ControllerSupervisor`` is what runs in the controller node and in the core closed loop alike:
+it validates references (``nnref.core.reference_guard``), picks the reference of every step
+(hold on a miss, 'reference lost' after N misses), validates the desired force, latches the
+protective stop on excessive contact force (``nnref.core.protective_stop``) and returns a
+torque that is always finite and saturated per joint. With the default limits a normal run is
+untouched: the torque is exactly ``ImpedanceController.compute`` of the given reference.
+"""
+
+from dataclasses import dataclass, field
+import math
+
+from nnref.core.model import TwoLinkArm
+from nnref.core.protective_stop import ProtectiveStop, ProtectiveStopConfig
+from nnref.core.reference_guard import ReferenceGuard, ReferenceGuardConfig
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Safety limits of the sealed controller (its own configuration, read-only at run time).
+
+    reference: watchdog and validation of the reference; stop: protective stop.
+    max_desired_force: a target force above it (or non-finite, or negative) is rejected and
+        the last valid target is held [N].
+    """
+
+    reference: ReferenceGuardConfig = field(default_factory=ReferenceGuardConfig)
+    stop: ProtectiveStopConfig = field(default_factory=ProtectiveStopConfig)
+    max_desired_force: float = 80.0
+
+    def __post_init__(self):
+        """Validate the target limit."""
+        if not self.max_desired_force > 0.0:
+            raise ValueError(f'max_desired_force must be > 0 N: {self.max_desired_force}')
+
+
+def saturate(tau, limits):
+    """Return tau clamped to +-limits per joint; a non-finite torque becomes 0."""
+    return tuple(min(lim, max(-lim, t)) if math.isfinite(t) else 0.0
+                 for t, lim in zip(tau, limits))
+
+
+class ControllerSupervisor:
+    """Wraps the sealed law: offer() references as they arrive, step() once per cycle."""
+
+    def __init__(self, config, law, latest=False):
+        """Protect ``law`` (an ImpedanceController) with the limits of ``config.safety``.
+
+        latest: realtime semantics (use the newest reference of any step).
+        """
+        safety = config.safety
+        self.config = config
+        self.law = law
+        self.guard = ReferenceGuard(safety.reference, latest=latest)
+        self.stop = ProtectiveStop(safety.stop)
+        self._kin = TwoLinkArm(config.model.rigid_body)
+        self.counters = {'torque_saturations': 0, 'torque_non_finite': 0,
+                         'targets_rejected': 0, 'protective_stop_steps': 0}
+        self.last_target = None
+        self.reference = None
+        self.events = []
+
+    def offer(self, k, frame_id, point, k_now=None, k_done=None):
+        """Validate the reference stamped step k; return None or the rejection reason."""
+        return self.guard.offer(k, frame_id, point, k_now=k_now, k_done=k_done)
+
+    def target(self, desired_force):
+        """Return the desired force to use: ``desired_force`` if valid, else the last one."""
+        if desired_force is not None:
+            if (math.isfinite(desired_force)
+                    and 0.0 <= desired_force <= self.config.safety.max_desired_force):
+                self.last_target = desired_force
+            else:
+                self.counters['targets_rejected'] += 1
+        return self.last_target
+
+    def ready(self):
+        """Return True once a valid reference and target have been seen."""
+        return self.guard.last_valid is not None or bool(self.guard._pending)
+
+    def step(self, k, q, qd, force, desired_force):
+        """Return the torque of step k, or None while no valid reference/target exists yet.
+
+        desired_force: the target of this step (None when it is missing: the last is held).
+        ``events`` then lists what changed this step: 'lost', 'recovered', 'stopped'.
+        """
+        target = self.target(desired_force)
+        reference = self.guard.select(k)
+        self.events = list(self.guard.events)
+        if reference is None or target is None:
+            return None
+        self.reference = reference
+        x, y, j11, j12, j21, j22 = self._kin._kinematics(q[0], q[1])
+        if self.stop.check(k, force, (x, y)):
+            self.events.append('stopped')
+        if self.stop.latched:
+            self.counters['protective_stop_steps'] += 1
+            velocity = (j11 * qd[0] + j12 * qd[1], j21 * qd[0] + j22 * qd[1])
+            raw = self.stop.torque((x, y), velocity, (j11, j12, j21, j22))
+            tau = saturate(raw, self.config.torque_limit)
+            self.law.in_contact = force[0] > self.config.contact_threshold
+            saturated = tau != raw
+        else:
+            tau = self.law.compute(q, qd, force, reference, target)
+            saturated = self.law.saturated
+        if saturated:
+            self.counters['torque_saturations'] += 1
+        if not all(math.isfinite(t) for t in tau):  # cannot happen: saturate() replaces them
+            self.counters['torque_non_finite'] += 1
+            tau = (0.0, 0.0)
+        return tau

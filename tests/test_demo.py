@@ -1,0 +1,67 @@
+"""The demo script runs the paper's three scenarios as separate processes and leaves bags."""
+
+import json
+import os
+import pathlib
+import subprocess
+
+import pytest
+
+from nnref.analysis.reader import read_bag
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+STEP_TOPICS = ('/joint_states', '/ft_sensor/wrench', '/controller/reference_trajectory',
+               '/controller/target_wrench', '/controller/joint_command')
+
+
+def _nnref_processes():
+    out = subprocess.run(['ps', '-eo', 'pid=,args='], capture_output=True, text=True,
+                         check=True).stdout
+    return {line.split(None, 1)[0] for line in out.splitlines() if '/lib/nnref/' in line}
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+def test_demo_runs_all_scenarios_and_records_every_step(tmp_path):
+    """scripts/demo.sh --duration 1: three clean runs, complete bags, metrics, figures."""
+    before = _nnref_processes()
+    result = subprocess.run(
+        ['bash', str(ROOT / 'scripts' / 'demo.sh'), '--duration', '1.0', '--output',
+         str(tmp_path)], stdin=subprocess.DEVNULL, capture_output=True, text=True,
+        timeout=380, env=dict(os.environ))
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    assert _nnref_processes() <= before, 'the demo left node processes behind'
+    steps = 200
+    for scenario in ('nominal', 'uncertain', 'compensated'):
+        bag = read_bag(str(tmp_path / f'{scenario}.mcap'))
+        assert not bag.truncated
+        for topic in STEP_TOPICS:
+            assert len(bag.messages[topic]) == steps, (scenario, topic)
+        expected = steps if scenario == 'compensated' else 0
+        assert len(bag.messages.get('/compensator/correction', [])) == expected
+        assert len(bag.messages.get('/desired_trajectory', [])) == expected
+        logs = tmp_path / 'logs' / scenario
+        assert {p.name for p in logs.glob('*.log')} >= {'plant.log', 'controller.log',
+                                                       'trajectory.log', 'recorder.log'}
+    metrics = json.loads((tmp_path / 'metrics.json').read_text())
+    by_label = {b['label']: b['metrics'] for b in metrics['bags']}
+    assert set(by_label) == {'nominal', 'uncertain', 'compensated'}
+    assert 0.10 <= by_label['nominal']['first_contact_time'] <= 0.16
+    for name in ('force_tracking', 'x_position', 'y_tracking', 'nn_correction_force',
+                 'nn_correction_position'):
+        assert (tmp_path / 'figures' / f'{name}.png').stat().st_size > 10_000
+    assert 'force RMS err last 1 s' in (tmp_path / 'results.md').read_text()
+    assert 'compensated finished 1.0 s of sim time' in result.stdout
+
+
+def test_demo_rejects_bad_options():
+    """Bad options: one clear line, exit 2, nothing started."""
+    for args, expected in ((['--duration', 'abc'], '--duration must be a positive number'),
+                           (['--scenario', 'bogus'], "unknown scenario 'bogus'"),
+                           (['--frobnicate'], "unknown option '--frobnicate'")):
+        result = subprocess.run(['bash', str(ROOT / 'scripts' / 'demo.sh'), *args],
+                                stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                                timeout=60)
+        assert result.returncode == 2, result.stderr
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and expected in lines[0], result.stderr

@@ -1,0 +1,37 @@
+"""The results table in README.md is what the code computes now (generated, not pasted)."""
+
+import pathlib
+
+from nnref.analysis.metrics import compute_metrics
+from nnref.analysis.report import BagReport, format_markdown
+from nnref.analysis.signals import signals_from_simulation
+from nnref.core.scenarios import scenario
+from nnref.core.simulation import simulate
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+BEGIN = '<!-- results:begin'
+END = '<!-- results:end -->'
+
+
+def _published_table():
+    readme = (ROOT / 'README.md').read_text(encoding='utf-8')
+    block = readme.split(BEGIN, 1)[1].split('-->', 1)[1].split(END, 1)[0]
+    return block.strip()
+
+
+def test_readme_table_equals_a_fresh_computation():
+    """Lockstep bags equal the core simulation, so the core recomputes the published table."""
+    reports = []
+    for name in ('nominal', 'uncertain', 'compensated'):
+        preset = scenario(name)
+        signals = signals_from_simulation(simulate(preset, 5.0), preset.compensator is not None)
+        reports.append(BagReport(label=name, path='', truncated=False, recovered=0, note='',
+                                 signals=signals, metrics=compute_metrics(signals)))
+    assert _published_table() == format_markdown(reports).strip()
+
+
+def test_published_figures_exist():
+    """The README's figures are in docs/figures/."""
+    for name in ('force_tracking', 'x_position', 'y_tracking', 'nn_correction_force',
+                 'nn_correction_position'):
+        assert (ROOT / 'docs' / 'figures' / f'{name}.png').stat().st_size > 10_000
