@@ -50,7 +50,7 @@ plant:
       seed: 0
     lockstep:
       # lockstep: wall time before a step is re-published when no command arrives [s]
-      resend_timeout: 1.0
+      resend_timeout: 5.0
       # lockstep: matched /joint_states subscriptions to wait for before the first step
       wait_for_subscribers: 1
     # wall time to wait once the subscribers are there, before the first step [s]

@@ -51,8 +51,9 @@ while (($#)); do
     *) fail "unknown option '$1' (see --help)" ;;
   esac
 done
-[[ "$DURATION" =~ ^[0-9]+([.][0-9]+)?$ ]] && awk "BEGIN{exit !($DURATION > 0)}" \
-  || fail "--duration must be a positive number of seconds, got '$DURATION'"
+if ! [[ "$DURATION" =~ ^[0-9]+([.][0-9]+)?$ ]] || ! awk "BEGIN{exit !($DURATION > 0)}"; then
+  fail "--duration must be a positive number of seconds, got '$DURATION'"
+fi
 if ((PUBLISH)) && [[ ${#SCENARIOS[@]} -ne 3 || "$TIMING" != lockstep ]]; then
   fail '--publish needs all three scenarios in lockstep'
 fi

@@ -5,9 +5,12 @@ import os
 import pathlib
 import subprocess
 
+import numpy as np
 import pytest
 
 from nnref.analysis.reader import read_bag
+from nnref.core.scenarios import scenario
+from nnref.core.simulation import simulate
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 STEP_TOPICS = ('/joint_states', '/ft_sensor/wrench', '/controller/reference_trajectory',
@@ -32,15 +35,21 @@ def test_demo_runs_all_scenarios_and_records_every_step(tmp_path):
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     assert _nnref_processes() <= before, 'the demo left node processes behind'
     steps = 200
-    for scenario in ('nominal', 'uncertain', 'compensated'):
-        bag = read_bag(str(tmp_path / f'{scenario}.mcap'))
+    for name in ('nominal', 'uncertain', 'compensated'):
+        bag = read_bag(str(tmp_path / f'{name}.mcap'))
         assert not bag.truncated
         for topic in STEP_TOPICS:
-            assert len(bag.messages[topic]) == steps, (scenario, topic)
-        expected = steps if scenario == 'compensated' else 0
+            assert len(bag.messages[topic]) == steps, (name, topic)
+        expected = steps if name == 'compensated' else 0
         assert len(bag.messages.get('/compensator/correction', [])) == expected
         assert len(bag.messages.get('/desired_trajectory', [])) == expected
-        logs = tmp_path / 'logs' / scenario
+        # Separate processes in lockstep reproduce the ROS-free closed loop exactly.
+        core = simulate(scenario(name), 1.0)
+        force = np.array([m.wrench.force.x for _, m in bag.messages['/ft_sensor/wrench']])
+        tau = np.array([list(m.effort) for _, m in bag.messages['/controller/joint_command']])
+        assert np.max(np.abs(force - core.force[:, 0])) <= 1e-9, name
+        assert np.max(np.abs(tau - core.tau)) <= 1e-9, name
+        logs = tmp_path / 'logs' / name
         assert {p.name for p in logs.glob('*.log')} >= {'plant.log', 'controller.log',
                                                        'trajectory.log', 'recorder.log'}
     metrics = json.loads((tmp_path / 'metrics.json').read_text())

@@ -129,6 +129,8 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
         return GraphRun(result=result, wall_time=wall, steps=n, counters=counters)
     finally:
         for node in nodes:
+            if hasattr(node, 'shutdown'):
+                node.shutdown()  # e.g. the compensator saves its weights
             node.destroy_node()
         rclpy.try_shutdown(context=context)
 

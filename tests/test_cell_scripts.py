@@ -1,0 +1,59 @@
+"""scripts/cell.sh (the sealed side) and scripts/compensator.sh (in front of it) work apart."""
+
+import os
+import pathlib
+import signal
+import subprocess
+
+import pytest
+
+from nnref.analysis.reader import read_bag
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _start(args):
+    return subprocess.Popen(['bash', *args], cwd=ROOT, stdin=subprocess.DEVNULL,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=dict(os.environ), start_new_session=True)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(200)
+def test_compensator_script_in_front_of_the_cell(tmp_path):
+    """The cell waits for the compensator, runs 1 s in lockstep, and both stop cleanly."""
+    bag = tmp_path / 'cell.mcap'
+    cell = _start([str(ROOT / 'scripts' / 'cell.sh'), '--duration', '1.0', '--record',
+                   str(bag)])
+    comp = _start([str(ROOT / 'scripts' / 'compensator.sh'), '--save',
+                   str(tmp_path / 'w.json')])
+    try:
+        cell_out, _ = cell.communicate(timeout=150)
+        assert cell.returncode == 0, cell_out
+        assert 'finished 200 steps' in cell_out
+        comp.send_signal(signal.SIGINT)
+        comp_out, _ = comp.communicate(timeout=30)
+        assert comp.returncode == 0, comp_out
+    finally:
+        for p in (cell, comp):
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=10)
+    assert (tmp_path / 'w.json').stat().st_size > 100
+    messages = read_bag(str(bag)).messages
+    # Every step is there; a step re-published after a slow start may appear twice.
+    for topic in ('/compensator/correction', '/controller/joint_command'):
+        stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in messages[topic]}
+        assert len(stamps) == 200, topic
+
+
+def test_scripts_reject_bad_options():
+    """One clear line and exit 2 for a bad option."""
+    for script, args in (('cell.sh', ['--scenario', 'compensated']),
+                         ('compensator.sh', ['--mode', 'wild']),
+                         ('compensator.sh', ['--load', '/nonexistent.json'])):
+        result = subprocess.run(['bash', str(ROOT / 'scripts' / script), *args],
+                                stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                                timeout=60)
+        assert result.returncode == 2, result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1, result.stderr
