@@ -20,7 +20,8 @@ STEP_TOPICS = ('/joint_states', '/ft_sensor/wrench', '/controller/reference_traj
 def _nnref_processes():
     out = subprocess.run(['ps', '-eo', 'pid=,args='], capture_output=True, text=True,
                          check=True).stdout
-    return {line.split(None, 1)[0] for line in out.splitlines() if '/lib/nnref/' in line}
+    mine = f'{ROOT}/ros2_ws/install/nnref/lib/nnref/'
+    return {line.split(None, 1)[0] for line in out.splitlines() if mine in line}
 
 
 @pytest.mark.slow
