@@ -67,9 +67,13 @@ controller:
         max_acceleration: 100.0
         # references stamped more steps ahead of the sensor data are rejected
         max_lead_steps: 20
+        # references farther than this from the measured tool position are rejected [m]
+        max_offset: 0.15
       stop:
         # protective stop when |F_e| exceeds it [N]
         force_limit: 100.0
+        # protective stop when the tool speed exceeds it [m/s]
+        speed_limit: 1.0
         # Cartesian hold stiffness after a protective stop [N/m]
         hold_stiffness: 1000.0
         # Cartesian hold damping after a protective stop [N s/m]

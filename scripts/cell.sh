@@ -42,6 +42,7 @@ while (($#)); do
   esac
 done
 
+[[ "$DURATION" == *.* ]] || DURATION="$DURATION.0"  # a ROS double parameter
 "$ROOT/scripts/setup.sh" >/dev/null || fail 'scripts/setup.sh failed'
 # shellcheck source=scripts/env.sh
 source "$ROOT/scripts/env.sh"

@@ -58,6 +58,7 @@ if ((PUBLISH)) && [[ ${#SCENARIOS[@]} -ne 3 || "$TIMING" != lockstep ]]; then
   fail '--publish needs all three scenarios in lockstep'
 fi
 
+[[ "$DURATION" == *.* ]] || DURATION="$DURATION.0"  # a ROS double parameter
 "$ROOT/scripts/setup.sh" >"${TMPDIR:-/tmp}/nnref-setup.log" 2>&1 || {
   cat "${TMPDIR:-/tmp}/nnref-setup.log" >&2
   fail 'scripts/setup.sh failed (output above)'

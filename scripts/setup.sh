@@ -31,6 +31,13 @@ WS="$ROOT/ros2_ws"
 log() { echo "[setup] $*" >&2; }
 die() { echo "[setup] error: $*" >&2; exit 1; }
 
+# One setup at a time: scripts started together (cell.sh and compensator.sh, say) would
+# otherwise install into .venv and colcon-build ros2_ws/ concurrently.
+if ((!CHECK)) && command -v flock >/dev/null 2>&1; then
+  exec 9>"$ROOT/.setup.lock"
+  flock 9
+fi
+
 # --- mode -------------------------------------------------------------------------------------
 if [[ -n "${ROS_DISTRO:-}" ]]; then
   [[ "$ROS_DISTRO" == jazzy ]] || die "ROS_DISTRO=$ROS_DISTRO is sourced; nnref needs jazzy" \

@@ -52,19 +52,20 @@ class CorrectionEnvelope:
     def __init__(self, config=EnvelopeConfig()):
         """Start from phi = 0."""
         self.config = config
-        self.previous = (0.0, 0.0)
+        self.previous = None  # the first output has no rate to limit (e.g. a warm start)
         self.clamped = 0
         self.rate_clamped = 0
 
     def apply(self, phi):
         """Return phi within the envelope (unchanged, bit for bit, when inside it)."""
         out = []
-        for value, prev, bound, rate in zip(phi, self.previous, self.config.max_correction,
+        previous = self.previous or (None, None)
+        for value, prev, bound, rate in zip(phi, previous, self.config.max_correction,
                                             self.config.max_rate):
             if value > bound or value < -bound:
                 value = bound if value > 0.0 else -bound
                 self.clamped += 1
-            if value - prev > rate or prev - value > rate:
+            if prev is not None and (value - prev > rate or prev - value > rate):
                 value = prev + rate if value > prev else prev - rate
                 self.rate_clamped += 1
             out.append(value)

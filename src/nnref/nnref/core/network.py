@@ -2,6 +2,7 @@
 
 from dataclasses import dataclass
 import math
+from operator import mul
 import random
 
 
@@ -68,11 +69,15 @@ class NeuralNetwork:
 
     def forward(self, u):
         """Return phi for input vector u and remember the activations for ``update``."""
-        ub = list(u) + [1.0]
-        hb = [bipolar_sigmoid(sum(w * x for w, x in zip(row, ub))) for row in self.w1]
+        ub = list(u)
+        ub.append(1.0)
+        tanh = math.tanh
+        # bipolar_sigmoid inlined; sum(map(mul, ...)) sums the same products in the same order
+        # as sum(w * x for w, x in zip(...)), without a generator frame per row.
+        hb = [tanh(0.5 * sum(map(mul, row, ub))) for row in self.w1]
         hb.append(1.0)
         self._input, self._hidden = ub, hb
-        return [sum(w * h for w, h in zip(row, hb)) for row in self.w2]
+        return [sum(map(mul, row, hb)) for row in self.w2]
 
     def update(self, v):
         """Apply one step of eq. (25) with training signal v at the last forward input.
@@ -87,20 +92,21 @@ class NeuralNetwork:
         ub, hb = self._input, self._hidden
         alpha = self.config.momentum
         ev = [eta * vj for eta, vj in zip(self.config.learning_rates, v)]
-        # Back-propagated signal at each hidden unit, with the pre-update output weights.
-        delta = [0.5 * (1.0 - hb[i] * hb[i]) * sum(ev[j] * self.w2[j][i] for j in range(len(ev)))
-                 for i in range(self.config.hidden)]
-        for j, row in enumerate(self.w2):
-            drow = self.dw2[j]
-            for i, h in enumerate(hb):
-                drow[i] = ev[j] * h + alpha * drow[i]
-                row[i] += drow[i]
-        for i, row in enumerate(self.w1):
-            drow = self.dw1[i]
-            di = delta[i]
-            for k, x in enumerate(ub):
-                drow[k] = di * x + alpha * drow[k]
-                row[k] += drow[k]
+        # Back-propagated signal at each hidden unit, with the pre-update output weights:
+        # column i of W2 dotted with ev (the bias column, last, is not back-propagated).
+        delta = [0.5 * (1.0 - h * h) * sum(map(mul, ev, column))
+                 for h, column in zip(hb[:-1], zip(*self.w2))]
+        n_hidden, n_input = len(hb), len(ub)
+        for e, row, drow in zip(ev, self.w2, self.dw2):
+            for i in range(n_hidden):
+                d = e * hb[i] + alpha * drow[i]
+                drow[i] = d
+                row[i] += d
+        for di, row, drow in zip(delta, self.w1, self.dw1):
+            for k in range(n_input):
+                d = di * ub[k] + alpha * drow[k]
+                drow[k] = d
+                row[k] += d
 
     def output_gradient(self, u):
         """Return d phi / d w at input u as (dW1, dW2) per output, for tests and analysis.
@@ -117,7 +123,7 @@ class NeuralNetwork:
 
     def weights(self):
         """Return a deep copy of (W1, W2)."""
-        return [list(r) for r in self.w1], [list(r) for r in self.w2]
+        return [r[:] for r in self.w1], [r[:] for r in self.w2]
 
     def set_weights(self, w1, w2):
         """Replace the weights (shape-checked) and clear the momentum memory."""

@@ -64,6 +64,8 @@ class Plant:
         self.friction = config.friction
         self.wall = config.wall
         self._h = config.period / config.substeps
+        self._substeps = int(config.substeps)
+        self._accelerations = _dynamics(self.arm, self.friction, self.wall)
         self._rng = np.random.default_rng(config.seed)
         self.reset()
 
@@ -84,34 +86,38 @@ class Plant:
     def derivative(self, state, tau1, tau2):
         """Return d/dt (q1, q2, qd1, qd2) for constant joint torques (tau1, tau2)."""
         q1, q2, qd1, qd2 = state
-        arm = self.arm
-        d11, d12, d22 = arm._inertia_terms(q2)
-        h1, h2 = arm._bias_terms(q1, q2, qd1, qd2)
-        f1, f2 = self.friction.torque(qd1, qd2)
-        x, y, j11, j12, j21, j22 = arm._kinematics(q1, q2)
-        fx, fy = self.wall.contact_force(x, y)
-        r1 = tau1 - h1 - f1 - (j11 * fx + j21 * fy)
-        r2 = tau2 - h2 - f2 - (j12 * fx + j22 * fy)
-        det = d11 * d22 - d12 * d12
-        return (qd1, qd2, (d22 * r1 - d12 * r2) / det, (d11 * r2 - d12 * r1) / det)
+        qdd1, qdd2 = self._accelerations(q1, q2, qd1, qd2, tau1, tau2)
+        return (qd1, qd2, qdd1, qdd2)
 
     def step(self, tau):
-        """Apply joint torques ``tau`` (two floats) for one control period."""
+        """Apply joint torques ``tau`` (two floats) for one control period.
+
+        Classical RK4 on the state (q1, q2, qd1, qd2), written out in scalars: the same
+        operations in the same order as ``s + h/6 (k1 + 2 k2 + 2 k3 + k4)`` on tuples, so the
+        result is bit for bit that of the textbook form, without its per-stage allocations.
+        """
         tau1, tau2 = float(tau[0]), float(tau[1])
         if not (math.isfinite(tau1) and math.isfinite(tau2)):
             raise ValueError(f'non-finite joint torque {tau!r}')
         h = self._h
         half = 0.5 * h
-        s = self.state
-        f = self.derivative
-        for _ in range(self.config.substeps):
-            k1 = f(s, tau1, tau2)
-            k2 = f(tuple(a + half * b for a, b in zip(s, k1)), tau1, tau2)
-            k3 = f(tuple(a + half * b for a, b in zip(s, k2)), tau1, tau2)
-            k4 = f(tuple(a + h * b for a, b in zip(s, k3)), tau1, tau2)
-            s = tuple(a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-                      for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4))
-        self.state = s
+        h6 = h / 6.0
+        acc = self._accelerations
+        q1, q2, w1, w2 = self.state
+        for _ in range(self._substeps):
+            # k1 = (w, a), k2 = (v, b), k3 = (u, c), k4 = (z, d)
+            a1, a2 = acc(q1, q2, w1, w2, tau1, tau2)
+            v1, v2 = w1 + half * a1, w2 + half * a2
+            b1, b2 = acc(q1 + half * w1, q2 + half * w2, v1, v2, tau1, tau2)
+            u1, u2 = w1 + half * b1, w2 + half * b2
+            c1, c2 = acc(q1 + half * v1, q2 + half * v2, u1, u2, tau1, tau2)
+            z1, z2 = w1 + h * c1, w2 + h * c2
+            d1, d2 = acc(q1 + h * u1, q2 + h * u2, z1, z2, tau1, tau2)
+            q1 = q1 + h6 * (w1 + 2.0 * v1 + 2.0 * u1 + z1)
+            q2 = q2 + h6 * (w2 + 2.0 * v2 + 2.0 * u2 + z2)
+            w1 = w1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+            w2 = w2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        self.state = (q1, q2, w1, w2)
         self.applied_torque = (tau1, tau2)
         self.step_index += 1
 
@@ -137,3 +143,49 @@ class Plant:
         x, y = self.arm._kinematics(q1, q2)[:2]
         return (self.arm.kinetic_energy((q1, q2), (qd1, qd2))
                 + self.arm.potential_energy((q1, q2)) + self.wall.potential_energy(x, y))
+
+
+def _dynamics(arm, friction, wall):
+    """Return accelerations(q1, q2, qd1, qd2, tau1, tau2) -> (qdd1, qdd2) of eqs. (1)-(2).
+
+    The hot path of ``Plant.step``: the arm's scalar kernels (``_inertia_terms``,
+    ``_bias_terms``, ``_kinematics``), the friction torque and the wall's contact force
+    inlined, with their constants bound once and the shared sines and cosines computed once.
+    Every expression keeps the operation order of the kernels it inlines, so the result is
+    bit for bit that of composing them (tests/core compare the two).
+    """
+    sin, cos, tanh = math.sin, math.cos, math.tanh
+    k1, k2, k3, g1, g2 = arm._a1, arm._a2, arm._a3, arm._g1, arm._g2
+    l1, l2 = arm.l1, arm.l2
+    neg_l1, neg_l2 = -l1, -l2
+    (b1, b2), (c1, c2), vs = friction.viscous, friction.coulomb, friction.velocity_scale
+    flat = wall.profile == 'flat'
+    position, stiffness = wall.position, wall.stiffness
+    contact_force = wall.contact_force
+
+    def accelerations(q1, q2, qd1, qd2, tau1, tau2):
+        a2c = k2 * cos(q2)
+        d11 = k1 + 2.0 * a2c
+        d12 = k3 + a2c
+        a2s = k2 * sin(q2)
+        q12 = q1 + q2
+        s1, cq1 = sin(q1), cos(q1)
+        s12, c12 = sin(q12), cos(q12)
+        x = l1 * cq1 + l2 * c12  # also J21
+        j11 = neg_l1 * s1 - l2 * s12
+        j12 = neg_l2 * s12
+        j22 = l2 * c12
+        if flat:
+            gap = x - position
+            fx = stiffness * gap if gap > 0.0 else 0.0
+            fy = 0.0
+        else:
+            fx, fy = contact_force(x, l1 * s1 + l2 * s12)
+        r1 = (tau1 - (-a2s * (2.0 * qd1 * qd2 + qd2 * qd2) + g1 * cq1 + g2 * c12)
+              - (b1 * qd1 + c1 * tanh(qd1 / vs)) - (j11 * fx + x * fy))
+        r2 = (tau2 - (a2s * qd1 * qd1 + g2 * c12)
+              - (b2 * qd2 + c2 * tanh(qd2 / vs)) - (j12 * fx + j22 * fy))
+        det = d11 * k3 - d12 * d12
+        return (k3 * r1 - d12 * r2) / det, (d11 * r2 - d12 * r1) / det
+
+    return accelerations

@@ -1,7 +1,9 @@
 """Protective stop of the sealed controller on excessive contact force (ROS-free).
 
 When the measured contact force |F_e| exceeds ``force_limit`` (default 100 N, well below the
-140 N quasi-static range that ISO/TS 15066 gives for the hands) the stop latches and the
+140 N quasi-static range that ISO/TS 15066 gives for the hands), or the measured tool speed
+exceeds ``speed_limit`` (default 1 m/s; a normal run stays below 0.3 m/s), the stop latches and
+the
 controller leaves its force-tracking law for a compliant Cartesian position hold with zero force
 demand:
 
@@ -24,19 +26,22 @@ class ProtectiveStopConfig:
     """Limit and hold gains of the protective stop.
 
     force_limit: |F_e| [N] above which the stop latches.
+    speed_limit: measured tool speed [m/s] above which the stop latches.
     hold_stiffness: K_h [N/m] of the Cartesian hold; hold_damping: B_h [N s/m].
     retreat: distance [m] the hold point is moved back against the measured force.
     """
 
     force_limit: float = 100.0
+    speed_limit: float = 1.0
     hold_stiffness: float = 1000.0
     hold_damping: float = 100.0
     retreat: float = 0.01
 
     def __post_init__(self):
         """Validate the limit and the gains."""
-        if not self.force_limit > 0.0:
-            raise ValueError(f'force_limit must be > 0 N: {self.force_limit}')
+        if not (self.force_limit > 0.0 and self.speed_limit > 0.0):
+            raise ValueError(f'force_limit and speed_limit must be > 0: {self.force_limit}, '
+                             f'{self.speed_limit}')
         for name in ('hold_stiffness', 'hold_damping', 'retreat'):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f'{name} must be >= 0: {getattr(self, name)}')
@@ -52,20 +57,27 @@ class ProtectiveStop:
         self.latch_step = None
         self.latch_force = 0.0
         self.hold = None
+        self.reason = ''
 
-    def check(self, k, force, tool):
-        """Latch if |force| exceeds the limit at step k; return True on the latching step.
+    def check(self, k, force, tool, velocity=(0.0, 0.0)):
+        """Latch if |force| or the tool speed exceed their limits at step k.
 
-        A non-finite force reading latches too: the controller cannot regulate what it cannot
-        measure.
+        Return True on the latching step. A non-finite reading latches too: the controller
+        cannot regulate what it cannot measure.
         """
         if self.latched:
             return False
         fx, fy = force
         magnitude = math.hypot(fx, fy)
-        if math.isfinite(magnitude) and magnitude <= self.config.force_limit:
+        speed = math.hypot(*velocity)
+        force_ok = math.isfinite(magnitude) and magnitude <= self.config.force_limit
+        speed_ok = math.isfinite(speed) and speed <= self.config.speed_limit
+        if force_ok and speed_ok:
             return False
         self.latched, self.latch_step, self.latch_force = True, k, magnitude
+        self.reason = (f'|F_e| = {magnitude:.1f} N > {self.config.force_limit} N'
+                       if not force_ok else
+                       f'tool speed {speed:.2f} m/s > {self.config.speed_limit} m/s')
         x, y = tool
         if math.isfinite(magnitude) and magnitude > 0.0:
             r = self.config.retreat / magnitude

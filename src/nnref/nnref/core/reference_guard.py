@@ -25,7 +25,7 @@ import math
 
 from nnref.core.signals import ReferencePoint
 
-REJECTION_REASONS = ('frame', 'non_finite', 'workspace', 'limits', 'rate', 'stale',
+REJECTION_REASONS = ('frame', 'non_finite', 'workspace', 'limits', 'rate', 'offset', 'stale',
                      'out_of_order', 'future', 'conflict', 'malformed')
 RECOVERY_MODES = ('auto', 'latch')
 
@@ -47,6 +47,9 @@ class ReferenceGuardConfig:
     max_velocity, max_acceleration: bounds of |v| [m/s] and |a| [m/s^2] of a reference.
     max_lead_steps: a reference stamped more than this many steps after the newest sensor data
         is rejected ('future').
+    max_offset: a reference whose position is farther than this from the measured tool
+        position [m] when it is used is rejected ('offset'); it keeps a far reference (a
+        wound-up correction, a hostile point) from slamming the tool at the wall.
     """
 
     frame_id: str = 'base_link'
@@ -59,6 +62,7 @@ class ReferenceGuardConfig:
     max_velocity: float = 5.0
     max_acceleration: float = 100.0
     max_lead_steps: int = 20
+    max_offset: float = 0.15
 
     def __post_init__(self):
         """Validate the limits."""
@@ -74,7 +78,7 @@ class ReferenceGuardConfig:
         if not (x0 < x1 and y0 < y1):
             raise ValueError(f'workspace_box needs x_min < x_max, y_min < y_max: '
                              f'{self.workspace_box}')
-        for name in ('max_step', 'max_velocity', 'max_acceleration'):
+        for name in ('max_step', 'max_velocity', 'max_acceleration', 'max_offset'):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f'{name} must be > 0: {getattr(self, name)}')
 
@@ -172,8 +176,11 @@ class ReferenceGuard:
             self.newest_step = k
         return None
 
-    def select(self, k):
+    def select(self, k, tool=None):
         """Return the reference to use at step k (None until a first valid one arrived).
+
+        tool: the measured tool position (x, y); a candidate farther than ``max_offset`` from
+        it is rejected ('offset') and counts as a miss.
 
         Updates the watchdog; ``events`` then lists what changed: 'lost' when the fault
         latches, 'recovered' when it clears.
@@ -190,6 +197,11 @@ class ReferenceGuard:
             candidate = self._pending.pop(k, None)
             for old in [key for key in self._pending if key < k]:
                 del self._pending[old]
+        if (candidate is not None and tool is not None
+                and not math.hypot(candidate.x - tool[0], candidate.y - tool[1])
+                <= c.max_offset):
+            self.reject('offset')
+            candidate = None
         if candidate is not None:
             self.missed = 0
             if self.lost:

@@ -56,7 +56,9 @@ class ControllerSupervisor:
         self.stop = ProtectiveStop(safety.stop)
         self._kin = TwoLinkArm(config.model.rigid_body)
         self.counters = {'torque_saturations': 0, 'torque_non_finite': 0,
-                         'targets_rejected': 0, 'protective_stop_steps': 0}
+                         'targets_rejected': 0, 'measurements_rejected': 0,
+                         'compute_errors': 0,
+                         'protective_stop_steps': 0}
         self.last_target = None
         self.reference = None
         self.events = []
@@ -86,17 +88,33 @@ class ControllerSupervisor:
         ``events`` then lists what changed this step: 'lost', 'recovered', 'stopped'.
         """
         target = self.target(desired_force)
-        reference = self.guard.select(k)
+        if not all(math.isfinite(v) for v in (q[0], q[1], qd[0], qd[1])):
+            # A corrupt joint state: nothing can be computed from it. Command zero torque for
+            # this step; the watchdog does not count it as a reference miss.
+            self.counters['measurements_rejected'] += 1
+            self.events = []
+            return None if self.guard.last_valid is None and not self.guard._pending else (
+                0.0, 0.0)
+        try:
+            return self._step(k, q, qd, force, target)
+        except (ArithmeticError, ValueError):
+            # Overflowing joint angles, an exactly singular Jacobian: never crash, never
+            # command what cannot be computed.
+            self.counters['compute_errors'] += 1
+            return (0.0, 0.0)
+
+    def _step(self, k, q, qd, force, target):
+        x, y, j11, j12, j21, j22 = self._kin._kinematics(q[0], q[1])
+        reference = self.guard.select(k, tool=(x, y))
         self.events = list(self.guard.events)
         if reference is None or target is None:
             return None
         self.reference = reference
-        x, y, j11, j12, j21, j22 = self._kin._kinematics(q[0], q[1])
-        if self.stop.check(k, force, (x, y)):
+        velocity = (j11 * qd[0] + j12 * qd[1], j21 * qd[0] + j22 * qd[1])
+        if self.stop.check(k, force, (x, y), velocity):
             self.events.append('stopped')
         if self.stop.latched:
             self.counters['protective_stop_steps'] += 1
-            velocity = (j11 * qd[0] + j12 * qd[1], j21 * qd[0] + j22 * qd[1])
             raw = self.stop.torque((x, y), velocity, (j11, j12, j21, j22))
             tau = saturate(raw, self.config.torque_limit)
             self.law.in_contact = force[0] > self.config.contact_threshold

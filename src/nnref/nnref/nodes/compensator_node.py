@@ -137,6 +137,7 @@ class CompensatorNode(NnrefNode):
         self._cache = (trajectory_msg(stamp, reference), correction_msg(stamp, phi_p, phi_f))
         self.last_step = k
         self.count('references')
+        self._sync_counters()
         self._publish(*self._cache)
         for store in stores:
             for old in [key for key in store if key < k]:
@@ -152,12 +153,15 @@ class CompensatorNode(NnrefNode):
 
     def publish_diagnostics(self):
         """Publish health, faults and counters, the envelope's and guard's included."""
+        self._sync_counters()
+        super().publish_diagnostics()
+
+    def _sync_counters(self):
         comp = getattr(self, 'compensator', None)
         if comp is not None:
             self.counters['corrections_clamped'] = comp.envelope.clamped
             self.counters['correction_rate_clamped'] = comp.envelope.rate_clamped
             self.counters['divergence_trips'] = comp.guard.trip_count
-        super().publish_diagnostics()
 
     def _publish(self, reference_msg, phi_msg):
         self._phi_pub.publish(phi_msg)

@@ -147,6 +147,7 @@ class ControllerNode(NnrefNode):
         self.last_step = k
         self._waiting_since = None
         self.count('commands')
+        self._sync_counters()
         if sup.guard.held != held:
             self.count('references_held')
             self.set_fault('reference_late', f'no valid reference for step {k}: holding the '
@@ -163,9 +164,8 @@ class ControllerNode(NnrefNode):
                 self.clear_fault('reference_lost')
             elif event == 'stopped':
                 stop = sup.stop
-                self.set_fault('protective_stop', f'|F_e| = {stop.latch_force:.1f} N > '
-                               f'{stop.config.force_limit} N at step {k}: holding position '
-                               'with zero force demand until restart', level=ERROR)
+                self.set_fault('protective_stop', f'{stop.reason} at step {k}: holding '
+                               'position with zero force demand until restart', level=ERROR)
         for store in (self._joint_states, self._wrenches, self._targets):
             for old in [key for key in store if key < k]:
                 del store[old]
@@ -206,6 +206,10 @@ class ControllerNode(NnrefNode):
 
     def publish_diagnostics(self):
         """Publish health, faults and counters, the supervisor's counters included."""
+        self._sync_counters()
+        super().publish_diagnostics()
+
+    def _sync_counters(self):
         sup = getattr(self, 'supervisor', None)
         if sup is not None:
             for reason, n in sup.guard.rejections.items():
@@ -214,7 +218,6 @@ class ControllerNode(NnrefNode):
             self.counters['reference_lost_events'] = sup.guard.lost_events
             self.counters.update(sup.counters)
             self.counters['protective_stop'] = int(sup.stop.latched)
-        super().publish_diagnostics()
 
 
 def main(args=None):

@@ -45,8 +45,12 @@ SAFETY_PARAMS = [
           '[m/s^2]', low=1e-9, high=BIG, read_only=True),
     Param(R + 'max_lead_steps', _ref.max_lead_steps, 'references stamped more steps ahead of '
           'the sensor data are rejected', low=0, high=100000, read_only=True),
+    Param(R + 'max_offset', _ref.max_offset, 'references farther than this from the measured '
+          'tool position are rejected [m]', low=1e-6, high=BIG, read_only=True),
     Param(S + 'force_limit', _stop.force_limit, 'protective stop when |F_e| exceeds it [N]',
           low=1e-3, high=1000.0, read_only=True),
+    Param(S + 'speed_limit', _stop.speed_limit, 'protective stop when the tool speed exceeds '
+          'it [m/s]', low=1e-6, high=100.0, read_only=True),
     Param(S + 'hold_stiffness', _stop.hold_stiffness, 'Cartesian hold stiffness after a '
           'protective stop [N/m]', low=0.0, high=BIG, read_only=True),
     Param(S + 'hold_damping', _stop.hold_damping, 'Cartesian hold damping after a protective '
@@ -103,8 +107,9 @@ def controller_config(v):
                 max_step=v[R + 'max_step'], workspace_radius=v[R + 'workspace_radius'],
                 workspace_box=v[R + 'workspace_box'], max_velocity=v[R + 'max_velocity'],
                 max_acceleration=v[R + 'max_acceleration'],
-                max_lead_steps=v[R + 'max_lead_steps']),
+                max_lead_steps=v[R + 'max_lead_steps'], max_offset=v[R + 'max_offset']),
             stop=ProtectiveStopConfig(
-                force_limit=v[S + 'force_limit'], hold_stiffness=v[S + 'hold_stiffness'],
+                force_limit=v[S + 'force_limit'], speed_limit=v[S + 'speed_limit'],
+                hold_stiffness=v[S + 'hold_stiffness'],
                 hold_damping=v[S + 'hold_damping'], retreat=v[S + 'retreat']),
             max_desired_force=v['safety.max_desired_force']))

@@ -6,19 +6,41 @@ import sys
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.utilities import remove_ros_args
 
 from nnref.nodes.parameters import ConfigurationError
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (no usage block): 'prog: error: ...'."""
+
+    def error(self, message):
+        self.exit(2, f'{self.prog}: error: {message} (see --help)\n')
+
+
+def _ros_error_line(exc):
+    """Return the first, user-facing part of an rcl error (without the C source locations)."""
+    text = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
+    return text.split(', at /')[0]
+
+
 def parse_cli(args, description):
-    """Handle the non-ROS command line (``--help``); return the arguments for rclpy."""
+    """Handle the non-ROS command line (``--help``); return the arguments for rclpy.
+
+    Bad ROS arguments (a missing or malformed --params-file, a bad -p) exit with one line and
+    status 2.
+    """
     argv = sys.argv if args is None else args
-    parser = argparse.ArgumentParser(
+    parser = _OneLineParser(
         prog=f'ros2 run nnref {argv[0].rsplit("/", 1)[-1]}' if argv else None,
         description=description,
         epilog='Parameters: --ros-args --params-file FILE.yaml -p NAME:=VALUE')
-    parser.parse_args(remove_ros_args(args=argv)[1:])
+    try:
+        rest = remove_ros_args(args=argv)[1:]
+    except _rclpy.RCLError as exc:
+        parser.exit(2, f'{parser.prog}: error: {_ros_error_line(exc)}\n')
+    parser.parse_args(rest)
     return argv
 
 
@@ -45,6 +67,10 @@ def run_node(node_class, args=None, description='', until_done=False):
         status = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (_rclpy.RCLError, _rclpy.InvalidHandle):
+        # SIGINT/SIGTERM shut the context down while a callback was publishing: a clean stop.
+        if node is None or node.context.ok():
+            raise
     finally:
         if node is not None:
             node.shutdown()

@@ -140,6 +140,8 @@ class PlantNode(NnrefNode):
         tau = tuple(msg.effort)
         if len(tau) != 2 or not all(abs(t) < float('inf') for t in tau):
             self.count('commands_rejected')
+            self.set_fault('command_rejected', f'malformed or non-finite command {tau!r}: '
+                           'zero torque applied', level=WARN)
             return (0.0, 0.0)
         return tau
 

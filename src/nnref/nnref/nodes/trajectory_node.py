@@ -38,6 +38,9 @@ class TrajectoryNode(NnrefNode):
 
     def _on_step(self, msg):
         k = self.steps.index(msg.header.stamp)
+        if k == 0 and self.last_step > 0:
+            self.count('time_jumps')  # a restarted plant: start the task over
+            self.last_step = -1
         if k < self.last_step:
             self.count('old_steps_ignored')
             return

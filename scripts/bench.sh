@@ -1,0 +1,215 @@
+#!/usr/bin/env bash
+# nnref benchmarks (issue 8): one table, ratios measured in the same run, and a BENCH line.
+#
+#   scripts/bench.sh [--quick] [--duration S] [--rt-duration S] [--repeats N] [--output DIR]
+#
+# Stages: core (ROS-free closed loop, network, plant; scalar vs numpy), in-process lockstep
+# graph (SingleThreadedExecutor, EventsExecutor), multi-process lockstep graph (separate
+# `ros2 run` processes with the recorder, as the demo), real-time mode at 200 Hz with the
+# recorder and a timing probe, recorder throughput (bursts from a test publisher), peak RSS of
+# each node process. --duration: sim seconds of the lockstep runs (default 5); --rt-duration:
+# wall seconds of the real-time run (default 30); --quick: tiny sizes for a smoke run.
+# Writes DIR (default bags/bench)/*.json, logs and bags; prints the table of
+# `python -m nnref.bench.report DIR`, whose last line is the BENCH line.
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+DURATION=5.0
+RT_DURATION=30
+REPEATS=5
+GRAPH_REPEATS=3
+RATES=(1000 2000 5000 10000 20000)
+BURST_SECONDS=2
+OUTPUT=''
+
+usage() {
+  sed -n '2,14p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
+}
+
+fail() {
+  echo "[bench] error: $*" >&2
+  exit 2
+}
+
+number() {
+  [[ "$2" =~ ^[0-9]+([.][0-9]+)?$ ]] && awk "BEGIN{exit !($2 > 0)}" \
+    || fail "$1 must be a positive number, got '$2'"
+}
+
+while (($#)); do
+  case "$1" in
+    --quick)
+      DURATION=0.5; RT_DURATION=3; REPEATS=1; GRAPH_REPEATS=1; RATES=(500 2000)
+      BURST_SECONDS=0.5; shift ;;
+    --duration) [[ $# -ge 2 ]] || fail '--duration needs seconds'; DURATION="$2"; shift 2 ;;
+    --rt-duration)
+      [[ $# -ge 2 ]] || fail '--rt-duration needs seconds'; RT_DURATION="$2"; shift 2 ;;
+    --repeats)
+      [[ $# -ge 2 && "$2" =~ ^[1-9][0-9]*$ ]] || fail '--repeats needs an integer >= 1'
+      REPEATS="$2"; GRAPH_REPEATS="$2"; shift 2 ;;
+    --output) [[ $# -ge 2 ]] || fail '--output needs a directory'; OUTPUT="$2"; shift 2 ;;
+    -h|--help) usage; exit 0 ;;
+    *) fail "unknown option '$1' (see --help)" ;;
+  esac
+done
+number --duration "$DURATION"
+number --rt-duration "$RT_DURATION"
+# ROS parameters are typed: durations go to the nodes as doubles.
+DURATION="$(awk "BEGIN{printf \"%.3f\", $DURATION}")"
+RT_DURATION="$(awk "BEGIN{printf \"%.3f\", $RT_DURATION}")"
+
+"$ROOT/scripts/setup.sh" >"${TMPDIR:-/tmp}/nnref-setup.log" 2>&1 || {
+  cat "${TMPDIR:-/tmp}/nnref-setup.log" >&2
+  fail 'scripts/setup.sh failed (output above)'
+}
+# shellcheck source=scripts/env.sh
+source "$ROOT/scripts/env.sh"
+# shellcheck source=scripts/lib/graph.sh
+source "$ROOT/scripts/lib/graph.sh"
+cd "$ROOT"
+
+OUT="${OUTPUT:-$ROOT/bags/bench}"
+mkdir -p "$OUT/logs" 2>/dev/null || fail "cannot create output directory $OUT"
+OUT="$(cd "$OUT" && pwd)"
+rm -f "$OUT"/*.json "$OUT"/memory.txt "$OUT"/*.mcap "$OUT"/probe.txt
+# Every ROS process of this run on its own domain, away from other runs on this machine.
+export ROS_DOMAIN_ID="${NNREF_BENCH_DOMAIN:-$((100 + $$ % 100))}"
+
+cleanup() {
+  nnref_stop_all 5 >/dev/null 2>&1 || true
+}
+on_signal() {
+  echo '[bench] interrupted: stopping every process it started' >&2
+  cleanup
+  exit 130
+}
+trap on_signal INT TERM
+trap cleanup EXIT
+
+# vmhwm PID: peak resident set size [kB] of a live process (empty when it is gone).
+vmhwm() {
+  awk '/^VmHWM:/ {print $2}' "/proc/$1/status" 2>/dev/null || true
+}
+
+# bench_start NAME LOG COMMAND...: like nnref_start, for a command that is not `ros2 run nnref`
+# (stopped by nnref_stop_all with the others).
+bench_start() {
+  local name="$1" log="$2"
+  shift 2
+  "$@" </dev/null >"$log" 2>&1 &
+  NNREF_PIDS+=("$!")
+  NNREF_NAMES+=("$name")
+  NNREF_LOGS+=("$log")
+}
+
+declare -A PEAK=()
+# sample_memory: remember the VmHWM of every started process (it only grows while alive).
+sample_memory() {
+  local i kb
+  for i in "${!NNREF_PIDS[@]}"; do
+    kb="$(vmhwm "${NNREF_PIDS[$i]}")"
+    [[ -n "$kb" ]] && PEAK[${NNREF_NAMES[$i]}]="$kb"
+  done
+  return 0
+}
+
+# write_memory PHASE: append 'PHASE name kB' lines of the sampled peaks.
+write_memory() {
+  local name
+  for name in "${!PEAK[@]}"; do
+    echo "$1 $name ${PEAK[$name]}" >>"$OUT/memory.txt"
+  done
+  PEAK=()
+}
+
+# wait_plant LIMIT PHASE: wait (at most LIMIT s) for the plant to exit, sampling memory; fail if
+# a process dies or the time is up.
+wait_plant() {
+  local limit="$1" phase="$2" pid dead start=$SECONDS
+  pid="${NNREF_PIDS[$(nnref_index plant)]}"
+  while kill -0 "$pid" 2>/dev/null; do
+    sample_memory
+    if ! dead="$(nnref_check_alive)" && [[ "$dead" != plant ]]; then
+      echo "[bench] error: $dead died during $phase; log: ${NNREF_LOGS[$(nnref_index "$dead")]}" >&2
+      tail -n 5 "${NNREF_LOGS[$(nnref_index "$dead")]}" >&2 || true
+      return 1
+    fi
+    if ((SECONDS - start > limit)); then
+      echo "[bench] error: $phase did not finish within $limit s; logs in $OUT/logs" >&2
+      return 1
+    fi
+    sleep 0.2
+  done
+  wait "$pid" || { echo "[bench] error: the plant of $phase exited non-zero" >&2; return 1; }
+}
+
+# start_graph TIMING LOGDIR BAG PLANT_ARGS...: recorder, controller, compensator, trajectory,
+# then the plant (compensated scenario), as separate `ros2 run` processes.
+start_graph() {
+  local timing="$1" logs="$2" bag="$3" node
+  shift 3
+  mkdir -p "$logs"
+  nnref_start recorder "$logs/recorder.log" recorder --ros-args \
+    --params-file config/recorder.yaml -p "output:=$bag" -p overwrite:=true
+  for node in controller compensator trajectory; do
+    mapfile -t args < <(nnref_node_args "$node" compensated "$ROOT")
+    nnref_start "$node" "$logs/$node.log" "$node" "${args[@]}" -p "timing:=$timing"
+  done
+  mapfile -t args < <(nnref_node_args plant compensated "$ROOT")
+  nnref_start plant "$logs/plant.log" plant "${args[@]}" -p "timing:=$timing" \
+    -p lockstep.wait_for_subscribers:="${WAIT_FOR:-4}" -p start_delay:=1.0 "$@"
+}
+
+# stop_graph PHASE: sample memory, stop everything, fail on an unclean exit.
+stop_graph() {
+  sample_memory
+  write_memory "$1"
+  nnref_stop_all 10 >"$OUT/logs/stop-$1.txt" || {
+    echo "[bench] error: $1: a process did not exit cleanly:" >&2
+    cat "$OUT/logs/stop-$1.txt" >&2
+    return 1
+  }
+}
+
+echo "[bench] core: ROS-free closed loop, network, plant ($REPEATS repeats)"
+python -m nnref.bench.core_bench --duration "$DURATION" --repeats "$REPEATS" \
+  --output "$OUT/core.json" >"$OUT/logs/core.txt"
+
+echo "[bench] in-process lockstep graph, both executors ($GRAPH_REPEATS repeats)"
+timeout 600 python -m nnref.bench.graph_bench --duration "$DURATION" \
+  --repeats "$GRAPH_REPEATS" --output "$OUT/graph.json" >"$OUT/logs/graph.txt" 2>&1 \
+  || { tail -n 20 "$OUT/logs/graph.txt" >&2; fail 'in-process graph benchmark failed'; }
+
+echo "[bench] multi-process lockstep graph (${DURATION} s sim, recorder on)"
+start_graph lockstep "$OUT/logs/lockstep" "$OUT/lockstep.mcap" -p "duration:=$DURATION"
+wait_plant "$((60 + ${DURATION%.*} * 20))" lockstep || fail 'multi-process lockstep run failed'
+stop_graph lockstep || fail 'multi-process lockstep run did not stop cleanly'
+python -m nnref.bench.process_bench span "$OUT/logs/lockstep/plant.log" \
+  --output "$OUT/multiproc.json" >/dev/null
+
+echo "[bench] real-time mode, 200 Hz for ${RT_DURATION} s (recorder and timing probe on)"
+mkdir -p "$OUT/logs/realtime"
+bench_start probe "$OUT/logs/realtime/probe.log" python -m nnref.bench.timing_probe \
+  --output "$OUT/probe.txt" --max-seconds "$((120 + ${RT_DURATION%.*}))"
+WAIT_FOR=5 start_graph realtime "$OUT/logs/realtime" "$OUT/realtime.mcap" \
+  -p "duration:=$RT_DURATION"
+wait_plant "$((60 + ${RT_DURATION%.*} * 2))" realtime || fail 'real-time run failed'
+stop_graph realtime || fail 'real-time run did not stop cleanly'
+python -m nnref.bench.process_bench realtime --probe "$OUT/probe.txt" \
+  --bag "$OUT/realtime.mcap" --output "$OUT/rt.json" >/dev/null
+
+echo "[bench] recorder throughput: bursts at ${RATES[*]} msg/s, ${BURST_SECONDS} s each"
+mkdir -p "$OUT/logs/recorder"
+nnref_start recorder "$OUT/logs/recorder/recorder.log" recorder --ros-args \
+  --params-file config/recorder.yaml -p "output:=$OUT/recorder.mcap" -p overwrite:=true
+rc=0
+timeout 300 python -m nnref.bench.burst --rates "${RATES[@]}" --seconds "$BURST_SECONDS" \
+  --output "$OUT/sent.json" >"$OUT/logs/recorder/burst.log" 2>&1 || rc=$?
+sleep 1
+stop_graph recorder || fail 'recorder did not stop cleanly'
+((rc == 0)) || fail "burst publisher failed (exit $rc): $OUT/logs/recorder/burst.log"
+python -m nnref.bench.process_bench recorder --sent "$OUT/sent.json" \
+  --bag "$OUT/recorder.mcap" --output "$OUT/recorder.json" >/dev/null
+
+echo
+python -m nnref.bench.report "$OUT" | tee "$OUT/report.md"

@@ -1,0 +1,217 @@
+"""ROS-free benchmarks: closed loop, network and plant; scalar Python against numpy.
+
+No rclpy here. ``python -m nnref.bench.core_bench --duration 5 --repeats 5 --output core.json``
+times
+
+- core: ``simulate(scenario('compensated'))`` (plant with its RK4 sub-steps, task, compensator
+  with forward + update, supervisor and controller), µs per 5 ms control step;
+- network: forward + update of the compensator network, replaying the (u, v) sequence that the
+  compensated closed loop feeds it, scalar (``NeuralNetwork``) and numpy (``NumpyNetwork``);
+- plant: one control step (10 RK4 sub-steps), scalar (``Plant``) and numpy (``numpy_plant``).
+
+Every figure is the median over ``repeats`` runs (the spread is reported too).
+"""
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import time
+
+import numpy as np
+
+from nnref.core.network import NeuralNetwork
+from nnref.core.plant import Plant
+from nnref.core.scenarios import scenario
+from nnref.core.simulation import ClosedLoop, simulate
+
+
+def summary(samples):
+    """Return {'median', 'min', 'max', 'n'} of a list of timings."""
+    return {'median': statistics.median(samples), 'min': min(samples), 'max': max(samples),
+            'n': len(samples)}
+
+
+def time_core(duration=5.0, repeats=5):
+    """Return the µs per control step of the compensated closed loop, one value per repeat."""
+    sc = scenario('compensated')
+    steps = int(round(duration / sc.plant.period))
+    out = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        simulate(sc, duration)
+        out.append((time.perf_counter() - start) / steps * 1e6)
+    return out
+
+
+def network_trace(duration=5.0):
+    """Return the network calls of a compensated run: [('f', u) | ('u', v), ...]."""
+    loop = ClosedLoop(scenario('compensated'))
+    net = loop.compensator.network
+    calls = []
+    forward, update = net.forward, net.update
+
+    def traced_forward(u):
+        calls.append(('f', tuple(u)))
+        return forward(u)
+
+    def traced_update(v):
+        calls.append(('u', tuple(v)))
+        return update(v)
+
+    net.forward, net.update = traced_forward, traced_update
+    for _ in range(int(round(duration / loop.plant.config.period))):
+        loop.step()
+    return calls, loop.compensator.config.network
+
+
+class NumpyNetwork:
+    """The network of ``nnref.core.network`` with numpy arrays (for comparison only)."""
+
+    def __init__(self, config):
+        """Start from the same seeded weights as the scalar network."""
+        w1, w2 = NeuralNetwork(config).weights()
+        self.w1, self.w2 = np.array(w1), np.array(w2)
+        self.dw1, self.dw2 = np.zeros_like(self.w1), np.zeros_like(self.w2)
+        self.eta = np.array(config.learning_rates, dtype=float)
+        self.alpha = config.momentum
+        self._ub = np.ones(config.inputs + 1)
+        self._hb = np.ones(config.hidden + 1)
+
+    def forward(self, u):
+        """Return phi = W2 [tanh(W1 [u; 1] / 2); 1]."""
+        self._ub[:-1] = u
+        self._hb[:-1] = np.tanh(0.5 * (self.w1 @ self._ub))
+        return self.w2 @ self._hb
+
+    def update(self, v):
+        """Momentum back-propagation step of eq. (25)."""
+        ev = self.eta * np.asarray(v, dtype=float)
+        h = self._hb[:-1]
+        delta = 0.5 * (1.0 - h * h) * (ev @ self.w2[:, :-1])
+        self.dw2 = np.outer(ev, self._hb) + self.alpha * self.dw2
+        self.w2 += self.dw2
+        self.dw1 = np.outer(delta, self._ub) + self.alpha * self.dw1
+        self.w1 += self.dw1
+
+
+def replay(net, calls):
+    """Replay a network trace on ``net``; return (seconds, last output)."""
+    out = None
+    forward, update = net.forward, net.update
+    start = time.perf_counter()
+    for kind, arg in calls:
+        if kind == 'f':
+            out = forward(arg)
+        else:
+            update(arg)
+    return time.perf_counter() - start, out
+
+
+def time_network(duration=5.0, repeats=5):
+    """Return {'scalar': [...], 'numpy': [...]} µs per forward + update, and the deviation."""
+    calls, config = network_trace(duration)
+    pairs = sum(1 for kind, _ in calls if kind == 'f')
+    result = {'scalar': [], 'numpy': []}
+    for _ in range(repeats):  # interleaved, so that both see the same machine load
+        for name, cls in (('scalar', NeuralNetwork), ('numpy', NumpyNetwork)):
+            seconds, _ = replay(cls(config), calls)
+            result[name].append(seconds / pairs * 1e6)
+    scalar, vector = NeuralNetwork(config), NumpyNetwork(config)
+    _, a = replay(scalar, calls)
+    _, b = replay(vector, calls)
+    result['numpy_max_deviation'] = float(np.max(np.abs(np.array(a) - b)))
+    return result
+
+
+def numpy_plant(config):
+    """Return step(state, tau) -> state: the plant's RK4 with numpy vectors and a 2x2 solve."""
+    arm = Plant(config).arm
+    friction, wall = config.friction, config.wall
+    viscous, coulomb = np.array(friction.viscous), np.array(friction.coulomb)
+    h = config.period / config.substeps
+
+    def derivative(s, tau):
+        q1, q2, qd1, qd2 = s
+        d11, d12, d22 = arm._inertia_terms(q2)
+        bias = np.array(arm._bias_terms(q1, q2, qd1, qd2))
+        qd = s[2:]
+        tau_f = viscous * qd + coulomb * np.tanh(qd / friction.velocity_scale)
+        x, y, j11, j12, j21, j22 = arm._kinematics(q1, q2)
+        jac = np.array([[j11, j12], [j21, j22]])
+        tau_e = jac.T @ np.array(wall.contact_force(x, y))
+        qdd = np.linalg.solve(np.array([[d11, d12], [d12, d22]]), tau - bias - tau_f - tau_e)
+        return np.concatenate((qd, qdd))
+
+    def step(state, tau):
+        s = np.asarray(state, dtype=float)
+        tau = np.asarray(tau, dtype=float)
+        for _ in range(config.substeps):
+            k1 = derivative(s, tau)
+            k2 = derivative(s + 0.5 * h * k1, tau)
+            k3 = derivative(s + 0.5 * h * k2, tau)
+            k4 = derivative(s + h * k3, tau)
+            s = s + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return s
+
+    return step
+
+
+def time_plant(steps=500, repeats=5):
+    """Return {'scalar': [...], 'numpy': [...]} µs per control step, and the deviation."""
+    config = scenario('compensated').plant
+    taus = [(20.0 * math.sin(0.01 * k), 5.0 * math.cos(0.013 * k)) for k in range(steps)]
+    result = {'scalar': [], 'numpy': []}
+    for _ in range(repeats):
+        plant = Plant(config)
+        start = time.perf_counter()
+        for tau in taus:
+            plant.step(tau)
+        result['scalar'].append((time.perf_counter() - start) / steps * 1e6)
+        step, state = numpy_plant(config), Plant(config).state
+        start = time.perf_counter()
+        for tau in taus:
+            state = step(state, tau)
+        result['numpy'].append((time.perf_counter() - start) / steps * 1e6)
+    result['numpy_max_deviation'] = float(np.max(np.abs(np.array(plant.state) - state)))
+    return result
+
+
+def run(duration=5.0, repeats=5, plant_steps=500):
+    """Run all core benchmarks; return a JSON-able dict of summaries."""
+    core = time_core(duration, repeats)
+    network = time_network(duration, repeats)
+    plant = time_plant(plant_steps, repeats)
+    return {
+        'duration': duration, 'repeats': repeats,
+        'core_us': summary(core),
+        'nn_us': summary(network['scalar']), 'nn_numpy_us': summary(network['numpy']),
+        'nn_numpy_max_deviation': network['numpy_max_deviation'],
+        'plant_us': summary(plant['scalar']), 'plant_numpy_us': summary(plant['numpy']),
+        'plant_numpy_max_deviation': plant['numpy_max_deviation'],
+    }
+
+
+def main(args=None):
+    """Command line: time the core and write/print the summaries as JSON."""
+    parser = argparse.ArgumentParser(prog='python -m nnref.bench.core_bench',
+                                     description='ROS-free core benchmarks of nnref.')
+    parser.add_argument('--duration', type=float, default=5.0, help='sim time per run [s]')
+    parser.add_argument('--repeats', type=int, default=5)
+    parser.add_argument('--plant-steps', type=int, default=500)
+    parser.add_argument('--output', help='JSON file to write (default: stdout only)')
+    ns = parser.parse_args(args)
+    if not ns.duration > 0.0 or ns.repeats < 1 or ns.plant_steps < 1:
+        parser.error('--duration must be > 0, --repeats and --plant-steps >= 1')
+    result = run(ns.duration, ns.repeats, ns.plant_steps)
+    text = json.dumps(result, indent=1)
+    if ns.output:
+        with open(ns.output, 'w', encoding='utf-8') as f:
+            f.write(text + '\n')
+    print(text)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,55 @@
+"""In-process lockstep graph: µs per step and real-time factor per executor.
+
+``python -m nnref.bench.graph_bench --duration 5 --repeats 3 --output graph.json`` runs
+``nnref.nodes.graph.run_graph('compensated')`` (all nodes and the probe in one process, one
+executor) with SingleThreadedExecutor and EventsExecutor, interleaved. The time is
+``GraphRun.wall_time``: from the first spin to the plant's last step.
+"""
+
+import argparse
+import json
+import sys
+
+from nnref.bench.core_bench import summary
+from nnref.nodes.graph import run_graph
+
+PERIOD = 0.005
+EXECUTORS = ('single', 'events')
+
+
+def time_graph(duration=5.0, repeats=3, executors=EXECUTORS):
+    """Return {executor: [µs per step, ...]} for the compensated graph in lockstep."""
+    out = {name: [] for name in executors}
+    for _ in range(repeats):
+        for name in executors:
+            run = run_graph('compensated', duration, executor=name, timeout=60.0 + 20 * duration)
+            out[name].append(run.wall_time / run.steps * 1e6)
+    return out
+
+
+def main(args=None):
+    """Command line: time the in-process graph, write/print JSON."""
+    parser = argparse.ArgumentParser(prog='python -m nnref.bench.graph_bench',
+                                     description='In-process lockstep graph benchmark.')
+    parser.add_argument('--duration', type=float, default=5.0, help='sim time per run [s]')
+    parser.add_argument('--repeats', type=int, default=3)
+    parser.add_argument('--output', help='JSON file to write')
+    ns = parser.parse_args(args)
+    if not ns.duration > 0.0 or ns.repeats < 1:
+        parser.error('--duration must be > 0 and --repeats >= 1')
+    times = time_graph(ns.duration, ns.repeats)
+    result = {'duration': ns.duration, 'repeats': ns.repeats}
+    for name, samples in times.items():
+        s = summary(samples)
+        s['rtf'] = PERIOD * 1e6 / s['median']
+        result[f'{name}_us'] = s
+    text = json.dumps(result, indent=1)
+    if ns.output:
+        with open(ns.output, 'w', encoding='utf-8') as f:
+            f.write(text + '\n')
+    print(text)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,169 @@
+"""The table of scripts/bench.sh, from the JSON files of one run, and its BENCH line.
+
+``python -m nnref.bench.report DIR`` reads DIR/core.json, graph.json, multiproc.json, rt.json,
+recorder.json and memory.txt (whichever exist; a missing figure reads n/a in the table and nan
+or -1 in the BENCH line) and prints a markdown table against the targets of issue 8, then
+
+``BENCH core_us=<float> nn_us=<float> inproc_us=<float> ratio=<float> multiproc_rtf=<float>
+rt_missed=<int> rt_p99_ms=<float>`` as its last line.
+"""
+
+import json
+import math
+import os
+import platform
+import re
+import sys
+
+PERIOD_US = 5000.0
+BENCH_KEYS = ('core_us', 'nn_us', 'inproc_us', 'ratio', 'multiproc_rtf', 'rt_missed',
+              'rt_p99_ms')
+BENCH_LINE = re.compile(r'^BENCH core_us=\S+ nn_us=\S+ inproc_us=\S+ ratio=\S+ '
+                        r'multiproc_rtf=\S+ rt_missed=-?\d+ rt_p99_ms=\S+$')
+
+
+def load(directory, name):
+    """Return the parsed JSON file DIR/name, or None."""
+    path = os.path.join(directory, name)
+    if not os.path.exists(path):
+        return None
+    with open(path, encoding='utf-8') as f:
+        return json.load(f)
+
+
+def load_memory(directory):
+    """Return [(phase, process, kB)] from DIR/memory.txt."""
+    path = os.path.join(directory, 'memory.txt')
+    if not os.path.exists(path):
+        return []
+    rows = []
+    for line in open(path, encoding='utf-8'):
+        parts = line.split()
+        if len(parts) == 3 and parts[2].isdigit():
+            rows.append((parts[0], parts[1], int(parts[2])))
+    return rows
+
+
+def machine():
+    """Return a one-line description of this machine."""
+    model = ''
+    try:
+        for line in open('/proc/cpuinfo', encoding='utf-8'):
+            if line.startswith('model name'):
+                model = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+    load = ''
+    if hasattr(os, 'getloadavg'):
+        load = ', load average %.2f %.2f %.2f' % os.getloadavg()
+    return (f'{model or platform.processor()}, {os.cpu_count()} CPUs, Python '
+            f'{platform.python_version()}, {platform.system()} {platform.release()}{load}')
+
+
+def _median(data, key):
+    if data is None or key not in data:
+        return math.nan
+    value = data[key]
+    return float(value['median'] if isinstance(value, dict) else value)
+
+
+def figures(directory):
+    """Return (bench dict, table rows) of one bench run directory."""
+    core, graph = load(directory, 'core.json'), load(directory, 'graph.json')
+    multi, rt = load(directory, 'multiproc.json'), load(directory, 'rt.json')
+    rec = load(directory, 'recorder.json')
+    core_us, nn_us = _median(core, 'core_us'), _median(core, 'nn_us')
+    events_us, single_us = _median(graph, 'events_us'), _median(graph, 'single_us')
+    inproc_us = min(events_us, single_us) if not math.isnan(events_us + single_us) else \
+        (events_us if not math.isnan(events_us) else single_us)
+    bench = {
+        'core_us': core_us, 'nn_us': nn_us, 'inproc_us': inproc_us,
+        'ratio': inproc_us / core_us if core_us > 0 else math.nan,
+        'multiproc_rtf': float(multi['rtf']) if multi else math.nan,
+        'rt_missed': int(rt['missed_commands']) if rt else -1,
+        'rt_p99_ms': float(rt['error_p99_ms']) if rt else math.nan,
+    }
+
+    def f(x, fmt='%.1f'):
+        return 'n/a' if x is None or (isinstance(x, float) and math.isnan(x)) else fmt % x
+
+    def ok(good):
+        return '' if good is None else ('met' if good else '**missed**')
+
+    def spread(data, key):
+        if data is None or key not in data:
+            return ''
+        s = data[key]
+        return f' ({s["min"]:.1f}-{s["max"]:.1f}, n={s["n"]})'
+
+    rows = [('core closed loop, µs/step (compensated)', f(core_us) + spread(core, 'core_us'),
+             '≤ 50', ok(None if math.isnan(core_us) else core_us <= 50.0)),
+            ('network forward+update, µs (scalar)', f(nn_us, '%.2f') + spread(core, 'nn_us'),
+             '≤ 10', ok(None if math.isnan(nn_us) else nn_us <= 10.0)),
+            ('network forward+update, µs (numpy)', f(_median(core, 'nn_numpy_us'), '%.2f'),
+             '', ''),
+            ('plant step (10 RK4 sub-steps), µs (scalar)', f(_median(core, 'plant_us')), '', ''),
+            ('plant step, µs (numpy vectors + 2x2 solve)',
+             f(_median(core, 'plant_numpy_us')), '', '')]
+    for name, us in (('SingleThreadedExecutor', single_us), ('EventsExecutor', events_us)):
+        rtf = PERIOD_US / us if us > 0 else math.nan
+        rows.append((f'in-process lockstep graph, {name}: µs/step (x real time)',
+                     f'{f(us, "%.0f")} ({f(rtf)}x)', '≤ 250 (≥ 20x)',
+                     ok(None if math.isnan(us) else us <= 250.0)))
+    rows.append(('ratio in-process graph / core (best executor)', f(bench['ratio']), '≤ 3',
+                 ok(None if math.isnan(bench['ratio']) else bench['ratio'] <= 3.0)))
+    if multi:
+        rows.append(('multi-process lockstep graph: µs/step (x real time)',
+                     f'{multi["us_per_step"]:.0f} ({multi["rtf"]:.2f}x, {multi["steps"]} steps)',
+                     '≥ 3x', ok(multi['rtf'] >= 3.0)))
+    else:
+        rows.append(('multi-process lockstep graph', 'n/a', '≥ 3x', ''))
+    if rt:
+        rows.append(('real-time 200 Hz, period p50 / p99 / max, ms (probe receive times)',
+                     f'{rt["period_p50_ms"]:.3f} / {rt["period_p99_ms"]:.3f} / '
+                     f'{rt["period_max_ms"]:.3f} ({rt["messages"]} cycles)', '', ''))
+        rows.append(('real-time: period error p99 / max, ms', f'{rt["error_p99_ms"]:.3f} / '
+                     f'{rt["error_max_ms"]:.3f}', '≤ 1 (p99)', ok(rt['error_p99_ms'] <= 1.0)))
+        rows.append(('real-time: missed commands / late cycles (plant counters)',
+                     f'{rt["missed_commands"]} / {rt["late_cycles"]}', '0 missed',
+                     ok(rt['missed_commands'] == 0)))
+    else:
+        rows.append(('real-time 200 Hz', 'n/a', '', ''))
+    if rec:
+        detail = ', '.join(f'{b["achieved_rate"]:.0f}/s: {b["lost"]} lost'
+                           for b in rec['bursts'])
+        rows.append(('recorder, msgs/s sustained without loss',
+                     f'{rec["sustained_msgs_per_s"]:.0f} ({detail})', '', ''))
+    for phase, name, kb in load_memory(directory):
+        rows.append((f'peak RSS (VmHWM), {name} [{phase}]', f'{kb / 1024:.1f} MiB', '', ''))
+    return bench, rows
+
+
+def bench_line(bench):
+    """Return the machine-readable BENCH line."""
+    return ('BENCH ' + ' '.join(
+        f'{k}={int(bench[k])}' if k == 'rt_missed' else f'{k}={bench[k]:.3f}'
+        for k in BENCH_KEYS))
+
+
+def main(args=None):
+    """Print the table and the BENCH line of a bench run directory."""
+    argv = sys.argv[1:] if args is None else args
+    if len(argv) != 1 or not os.path.isdir(argv[0]):
+        print('usage: python -m nnref.bench.report DIR', file=sys.stderr)
+        return 2
+    bench, rows = figures(argv[0])
+    print(f'machine: {machine()}')
+    print()
+    print('| figure | measured | target | |')
+    print('|---|---|---|---|')
+    for row in rows:
+        print('| ' + ' | '.join(row) + ' |')
+    print()
+    print(bench_line(bench))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,57 @@
+"""Smoke test of the benchmark code: tiny sizes, well-formed output, no timing assertions."""
+
+import json
+
+from nnref.bench import core_bench, process_bench, report
+from nnref.core.network import NetworkConfig, NeuralNetwork
+
+
+def test_numpy_network_matches_the_scalar_network():
+    """The numpy variant computes the same network (compared to the scalar one)."""
+    calls, config = core_bench.network_trace(0.05)
+    _, a = core_bench.replay(NeuralNetwork(config), calls)
+    _, b = core_bench.replay(core_bench.NumpyNetwork(NetworkConfig()), calls)
+    assert max(abs(x - y) for x, y in zip(a, b)) < 1e-12
+
+
+def test_core_bench_and_report_print_a_bench_line(tmp_path, capsys):
+    """core_bench runs with tiny sizes; the report of a partial run ends with a BENCH line."""
+    assert core_bench.main(['--duration', '0.05', '--repeats', '1', '--plant-steps', '3',
+                            '--output', str(tmp_path / 'core.json')]) == 0
+    data = json.loads((tmp_path / 'core.json').read_text())
+    assert data['core_us']['median'] > 0.0 and data['nn_us']['n'] == 1
+    (tmp_path / 'multiproc.json').write_text(json.dumps({'steps': 10, 'seconds': 0.01,
+                                                         'us_per_step': 1000.0, 'rtf': 5.0}))
+    (tmp_path / 'memory.txt').write_text('lockstep plant 70000\n')
+    capsys.readouterr()
+    assert report.main([str(tmp_path)]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert report.BENCH_LINE.match(lines[-1]), lines[-1]
+    assert 'multiproc_rtf=5.000' in lines[-1] and 'rt_missed=-1' in lines[-1]
+    assert any('plant [lockstep]' in line for line in lines)
+
+
+def test_process_parsers(tmp_path):
+    """Plant log span, probe periods, burst and diagnostics evaluation on synthetic input."""
+    log = ['[INFO] [100.000000000] [plant]: starting: 3 steps in lockstep',
+           '[INFO] [100.500000000] [plant]: sim time 0.01 s',
+           '[INFO] [101.000000000] [plant]: finished 200 steps (t = 1.000 s)']
+    assert process_bench.plant_span(log) == (200, 1.0)
+    stats = process_bench.period_stats([0, 5_000_000, 10_000_000, 17_000_000], 0.005)
+    assert stats['period_max_ms'] == 7.0 and stats['late_over_1ms'] == 1
+    probe = tmp_path / 'probe.txt'
+    probe.write_text('1 0\n2 5000000\n')
+    assert process_bench.read_probe(probe) == ([1, 2], [0, 5000000])
+
+
+FULL_LINE = ('BENCH core_us=80.1 nn_us=11.0 inproc_us=950.0 ratio=11.9 multiproc_rtf=2.5 '
+             'rt_missed=0 rt_p99_ms=0.4')
+
+
+def test_bench_line_pattern():
+    """The documented BENCH line format is what the report writes."""
+    assert report.BENCH_LINE.match(FULL_LINE)
+    line = report.bench_line({'core_us': 1.0, 'nn_us': 2.0, 'inproc_us': 3.0, 'ratio': 3.0,
+                              'multiproc_rtf': 4.0, 'rt_missed': 0, 'rt_p99_ms': 0.5})
+    assert line == ('BENCH core_us=1.000 nn_us=2.000 inproc_us=3.000 ratio=3.000 '
+                    'multiproc_rtf=4.000 rt_missed=0 rt_p99_ms=0.500')

@@ -1,0 +1,109 @@
+"""Start nnref nodes as separate `ros2 run` processes and watch their logs (test helper)."""
+
+import os
+import signal as signals
+import subprocess
+import time
+
+CONFIG = os.path.join(os.path.dirname(__file__), '..', '..', 'config')
+SCENARIO_FILES = {'nominal': ['nominal.yaml'], 'uncertain': ['uncertain.yaml'],
+                  'compensated': ['uncertain.yaml', 'compensated.yaml']}
+REMAP_TRAJECTORY = ['-r', '/desired_trajectory:=/controller/reference_trajectory']
+
+
+def recorder_args(output, *extra):
+    """Return the `ros2 run nnref recorder` command line writing to ``output``."""
+    return ['ros2', 'run', 'nnref', 'recorder', '--ros-args', '--params-file',
+            os.path.abspath(os.path.join(CONFIG, 'recorder.yaml')), '-p', f'output:={output}',
+            *extra]
+
+
+def node_args(name, scenario, *extra):
+    """Return the `ros2 run nnref <name>` command line with the node's and scenario's files."""
+    files = [os.path.join(CONFIG, f'{name}.yaml')]
+    files += [os.path.join(CONFIG, 'scenarios', f) for f in SCENARIO_FILES[scenario]]
+    args = ['ros2', 'run', 'nnref', name, '--ros-args']
+    for f in files:
+        args += ['--params-file', os.path.abspath(f)]
+    return args + list(extra)
+
+
+class Processes:
+    """Processes in their own process groups, logs in files, all killed by ``close()``."""
+
+    _domains = 0
+
+    def __init__(self, directory):
+        """Write logs into ``directory``; use a ROS domain of its own (no stale participants).
+
+        A SIGKILLed node stays in the DDS graph until its lease expires; a fresh domain per
+        test keeps those ghosts from counting as subscribers in the next test.
+        """
+        Processes._domains += 1
+        self.domain_id = 150 + (os.getpid() + Processes._domains) % 80
+        self.directory = directory
+        self.procs = {}
+        self._n = 0
+
+    def start(self, key, args):
+        """Start ``args`` as ``key`` (stdin closed, stdout+stderr to a log file)."""
+        self._n += 1
+        log = os.path.join(self.directory, f'{self._n:02d}_{key}.log')
+        with open(log, 'w') as out:
+            proc = subprocess.Popen(args, env=dict(os.environ, PYTHONUNBUFFERED='1',
+                                             ROS_DOMAIN_ID=str(self.domain_id)),
+                                    stdin=subprocess.DEVNULL, stdout=out,
+                                    stderr=subprocess.STDOUT, start_new_session=True)
+        proc.log = log
+        self.procs[key] = proc
+        return proc
+
+    def log(self, key):
+        """Return the log text of process ``key`` so far."""
+        with open(self.procs[key].log) as f:
+            return f.read()
+
+    def wait_for(self, key, text, timeout, also_alive=()):
+        """Wait until ``text`` appears in the log of ``key``; fail after ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        while text not in self.log(key):
+            for other in also_alive:
+                if self.procs[other].poll() is not None:
+                    raise AssertionError(f'{other} died: {self.log(other)[-2000:]}')
+            if time.monotonic() > deadline:
+                raise AssertionError(f'{key}: no {text!r} within {timeout} s:\n'
+                                     f'{self.log(key)[-3000:]}')
+            time.sleep(0.02)
+        return time.monotonic()
+
+    def signal(self, key, signum):
+        """Send ``signum`` to the process group of ``key`` (like Ctrl-C in its terminal)."""
+        proc = self.procs[key]
+        if proc.poll() is None:
+            os.killpg(proc.pid, signum)
+
+    def wait(self, key, timeout):
+        """Wait for ``key`` to exit; return its status (fail on timeout)."""
+        try:
+            return self.procs[key].wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f'{key} did not exit within {timeout} s:\n'
+                                 f'{self.log(key)[-2000:]}') from None
+
+    def stop(self, key, signum=signals.SIGINT, timeout=15.0):
+        """Signal ``key`` and return its exit status."""
+        self.signal(key, signum)
+        return self.wait(key, timeout)
+
+    def close(self):
+        """Kill every process group that is still running."""
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                try:
+                    os.killpg(proc.pid, signals.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                try:
+                    proc.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    pass

@@ -1,0 +1,334 @@
+"""Process faults: nodes killed, restarted and signalled as separate `ros2 run` processes."""
+
+import math
+import signal
+import time
+
+import numpy as np
+from processes import node_args, Processes, recorder_args, REMAP_TRAJECTORY
+import pytest
+
+from nnref.analysis.reader import read_bag
+from nnref.core.controller import ControllerConfig
+from nnref.core.protective_stop import ProtectiveStopConfig
+from nnref.core.reference_guard import ReferenceGuardConfig
+from nnref.nodes.interface import StepClock
+
+STEPS = StepClock(0.005)
+N_MISSED = ReferenceGuardConfig().max_missed_steps
+FORCE_LIMIT = ProtectiveStopConfig().force_limit
+TORQUE_LIMIT = ControllerConfig().torque_limit
+
+
+def _k(msg):
+    return STEPS.index(msg.header.stamp)
+
+
+def _statuses(bag, name):
+    """Return [(step, status)] of node ``name`` in the bag's /diagnostics."""
+    return [(_k(m), s) for _, m in bag.messages.get('/diagnostics', [])
+            for s in m.status if s.name == name]
+
+
+def _counters(status):
+    return {kv.key: kv.value for kv in status.values}
+
+
+@pytest.fixture
+def procs(tmp_path):
+    p = Processes(str(tmp_path))
+    try:
+        yield p
+    finally:
+        p.close()
+
+
+@pytest.mark.timeout(90)
+def test_sigkill_compensator_then_restart(procs, tmp_path):
+    """SIGKILL the compensator mid-run: contact held, no force spike, fault in the bag; restart.
+
+    The controller holds the last valid reference, latches 'reference_lost' N steps after the
+    last reference, keeps regulating the force; the recorder keeps recording; a restarted
+    compensator resumes compensation and the fault clears.
+    """
+    bag_path = tmp_path / 'killed.mcap'
+    procs.start('recorder', recorder_args(bag_path))
+    procs.start('controller', node_args('controller', 'compensated'))
+    procs.start('trajectory', node_args('trajectory', 'compensated'))
+    procs.start('compensator', node_args('compensator', 'compensated'))
+    time.sleep(1.0)  # let discovery settle before the plant starts stepping
+    procs.start('plant', node_args('plant', 'compensated', '-p', 'duration:=5.0',
+                                   '-p', 'lockstep.wait_for_subscribers:=4'))
+    alive = ('controller', 'trajectory', 'recorder')
+    procs.wait_for('plant', 'sim time 1.00 s', 60, also_alive=alive + ('compensator',))
+    procs.signal('compensator', signal.SIGKILL)
+    procs.wait('compensator', 10)
+    procs.wait_for('controller', 'reference_lost', 30, also_alive=alive + ('plant',))
+    time.sleep(1.0)  # a while without any compensator
+    procs.start('compensator2', node_args('compensator', 'compensated'))
+    procs.wait_for('controller', 'reference_lost cleared', 40, also_alive=alive + ('plant',))
+    assert procs.wait('plant', 60) == 0
+    for key in ('controller', 'trajectory', 'compensator2', 'recorder'):
+        assert procs.stop(key, signal.SIGINT) == 0, procs.log(key)
+        assert 'Traceback' not in procs.log(key)
+    bag = read_bag(bag_path)
+    assert not bag.truncated
+    n = 1000
+    commands = bag.messages['/controller/joint_command']
+    # Every step commanded and recorded, through the fault (DDS discovery under load may
+    # let the recorder match the controller a few steps after the plant started).
+    steps = sorted({_k(m) for _, m in commands})
+    assert steps[0] < 50 and steps == list(range(steps[0], n))
+    tau = np.array([m.effort for _, m in commands])
+    assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= TORQUE_LIMIT)
+    force = {_k(m): m.wrench.force.x for _, m in bag.messages['/ft_sensor/wrench']}
+    assert sorted(force)[-1] == n - 1 and max(force.values()) < FORCE_LIMIT
+    phi_steps = sorted({_k(m) for _, m in bag.messages['/compensator/correction']})
+    gap = [k for a, b in zip(phi_steps, phi_steps[1:]) for k in range(a + 1, b)]
+    assert phi_steps[0] < 50 and phi_steps[-1] == n - 1 and len(gap) > N_MISSED
+    last_before = gap[0] - 1
+    final = _counters(_statuses(bag, 'controller')[-1][1])
+    assert int(final['reference_lost_events']) == 1
+    # The controller's own count of held steps is the outage (the recorder may match the
+    # restarted compensator's publisher later than the controller does; the first fresh
+    # references may still be rejected as too far from the held tool: 'offset').
+    held = int(final['references_held'])
+    assert held > N_MISSED
+    first_after = last_before + held + 1
+    # Still pressing on the wall, without a spike, while nobody compensates.
+    during = [force[k] for k in range(last_before + 1, first_after)]
+    assert min(during) > 5.0 and max(during) < FORCE_LIMIT
+    # The fault is in the bag, stamped with the step it latched: N misses after the last one.
+    lost = [(k, s) for k, s in _statuses(bag, 'controller') if 'reference_lost' in s.message]
+    assert lost and lost[0][0] - last_before <= N_MISSED
+    assert lost[0][1].level == 2  # ERROR
+    # Restarted: compensation resumes (phi moves again) and the fault is cleared.
+    phi_after = [m.vector for _, m in bag.messages['/compensator/correction']
+                 if _k(m) > first_after + 10]
+    assert any(abs(v.x) > 1e-4 or abs(v.y) > 1e-4 for v in phi_after)
+    assert 'reference_lost' not in _statuses(bag, 'controller')[-1][1].message
+    print(f'compensator dead for {held} steps (k = {last_before + 1}..{first_after - 1}), '
+          f'reference_lost '
+          f'at k = {lost[0][0]} ({lost[0][0] - last_before} steps after the last reference), '
+          f'force during the outage {min(during):.1f}..{max(during):.1f} N, '
+          f'max force {max(force.values()):.1f} N, {len(commands)} commands, '
+          f'{sum(len(v) for v in bag.messages.values())} messages in the bag')
+
+
+@pytest.mark.timeout(90)
+def test_kill_and_restart_plant_then_controller(procs):
+    """Plant SIGKILLed: the controller reports 'sensors_lost'; a new plant run starts over.
+
+    Then the controller is SIGKILLed: the plant reports 'command_timeout' and re-publishes;
+    a restarted controller completes the run. Nobody crashes.
+    """
+    fast = ['-p', 'sensor_timeout:=0.5']
+    procs.start('controller', node_args('controller', 'nominal', *fast))
+    procs.start('trajectory', node_args('trajectory', 'nominal', *REMAP_TRAJECTORY))
+    procs.start('plant', node_args('plant', 'nominal', '-p', 'duration:=30.0',
+                                   '-p', 'lockstep.wait_for_subscribers:=2'))
+    alive = ('controller', 'trajectory')
+    procs.wait_for('plant', 'sim time 1.00 s', 60, also_alive=alive)
+    procs.signal('plant', signal.SIGKILL)
+    procs.wait('plant', 10)
+    procs.wait_for('controller', 'sensors_lost', 10, also_alive=alive)
+    procs.start('plant2', node_args('plant', 'nominal', '-p', 'duration:=3.0',
+                                    '-p', 'lockstep.wait_for_subscribers:=2',
+                                    '-p', 'lockstep.resend_timeout:=0.3'))
+    procs.wait_for('plant2', 'sim time 1.00 s', 60, also_alive=alive)
+    log = procs.log('controller')
+    assert 'time_jump' in log and 'sensors_lost cleared' in log
+    procs.signal('controller', signal.SIGKILL)
+    procs.wait('controller', 10)
+    procs.wait_for('plant2', 'command_timeout', 10, also_alive=('trajectory', 'plant2'))
+    procs.start('controller2', node_args('controller', 'nominal', *fast))
+    assert procs.wait('plant2', 60) == 0
+    assert 'finished 600 steps' in procs.log('plant2')
+    assert 'command_timeout cleared' in procs.log('plant2')
+    for key in ('trajectory', 'controller2'):
+        assert procs.stop(key, signal.SIGTERM) == 0, procs.log(key)
+    for key in procs.procs:
+        assert 'Traceback' not in procs.log(key), procs.log(key)
+
+
+class _Hostile:
+    """Floods /controller/reference_trajectory with 10 bad references per control step."""
+
+    def __init__(self, context):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import WrenchStamped
+        from rclpy.node import Node
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+        from nnref.nodes.interface import (
+            JOINT_COMMAND,
+            JOINT_STATES,
+            REFERENCE_TRAJECTORY,
+            STEP_QOS,
+            WRENCH,
+        )
+
+        self.node = Node('hostile', context=context)
+        self.pub = self.node.create_publisher(MultiDOFJointTrajectory, REFERENCE_TRAJECTORY,
+                                              STEP_QOS)
+        self.node.create_subscription(JointState, JOINT_STATES, self._on_step, STEP_QOS)
+        self.tau, self.force, self.sent = {}, {}, 0
+        # The test's own monitor must not lose anything while it floods: a deep queue.
+        deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+        self.command_sub = self.node.create_subscription(
+            JointState, JOINT_COMMAND, lambda m: self.tau.__setitem__(_k(m), tuple(m.effort)),
+            deep)
+        self.node.create_subscription(
+            WrenchStamped, WRENCH, lambda m: self.force.__setitem__(_k(m), m.wrench.force.x),
+            deep)
+        self.done = set()
+        self.diagnostics = {}
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)
+
+    def _on_diagnostics(self, msg):
+        for status in msg.status:
+            if status.name == 'controller':
+                self.diagnostics = {kv.key: kv.value for kv in status.values}
+
+    def rejected(self):
+        """Return the controller's reported number of rejected references."""
+        return sum(int(value) for key, value in self.diagnostics.items()
+                   if key.startswith('references_rejected_'))
+
+    def matched(self):
+        """Return True once the controller is matched both ways."""
+        return (self.pub.get_subscription_count() >= 1
+                and self.command_sub.get_publisher_count() >= 1)
+
+    def _on_step(self, msg):
+        from nnref.core.signals import ReferencePoint
+        from nnref.nodes.interface import trajectory_msg
+
+        k = _k(msg)
+        if k in self.done:
+            return
+        self.done.add(k)
+        good = ReferencePoint(0.5, 0.0)
+        bad = [(k, 'base_link', ReferencePoint(math.nan, 0.0)),
+               (k, 'base_link', ReferencePoint(0.5, math.inf, vy=math.nan)),
+               (k, 'base_link', ReferencePoint(0.5, 0.5)),          # huge jump
+               (k, 'base_link', ReferencePoint(0.3, -0.4)),         # jump, far from the tool
+               (k, 'base_link', ReferencePoint(3.0, 0.0)),          # outside the workspace
+               (k, 'tool0', good),                                  # wrong frame
+               (k, '', good),
+               (k, 'base_link', ReferencePoint(0.5, 0.0, vy=40.0)),  # too fast
+               (k + 1000, 'base_link', good),                       # from the future
+               (k - 50, 'base_link', good) if k >= 50 else          # stale
+               (k, 'base_link', ReferencePoint(math.nan, math.nan))]
+        for step, frame, point in bad:
+            out = trajectory_msg(STEPS.stamp(step), point)
+            out.header.frame_id = frame
+            self.pub.publish(out)
+            self.sent += 1
+
+
+@pytest.mark.timeout(90)
+def test_hostile_reference_publisher(procs):
+    """NaN, jumps, wrong frames, bad stamps at 10x the rate: all rejected, the run unchanged."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+
+    from nnref.core.scenarios import scenario
+    from nnref.core.simulation import simulate
+
+    context = Context()
+    rclpy.init(context=context, domain_id=procs.domain_id)
+    hostile = _Hostile(context)
+    executor = EventsExecutor(context=context)
+    executor.add_node(hostile.node)
+    try:
+        procs.start('controller', node_args('controller', 'nominal'))
+        procs.start('trajectory', node_args('trajectory', 'nominal', *REMAP_TRAJECTORY))
+        deadline = time.monotonic() + 30.0
+        while not hostile.matched():
+            assert time.monotonic() < deadline, procs.log('controller')
+            executor.spin_once(timeout_sec=0.05)
+        procs.start('plant', node_args('plant', 'nominal', '-p', 'duration:=2.0',
+                                       '-p', 'lockstep.wait_for_subscribers:=3'))
+        while procs.procs['plant'].poll() is None:
+            executor.spin_once(timeout_sec=0.01)
+            for key in ('controller', 'trajectory'):
+                assert procs.procs[key].poll() is None, procs.log(key)
+        deadline = time.monotonic() + 5.0  # periodic /diagnostics (1 s) after the last one
+        while time.monotonic() < deadline and hostile.rejected() < hostile.sent:
+            executor.spin_once(timeout_sec=0.01)
+        assert procs.procs['plant'].returncode == 0, procs.log('plant')
+        procs.stop('controller', signal.SIGINT)
+    finally:
+        executor.shutdown()
+        hostile.node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    n = 400
+    assert sorted(hostile.tau) == list(range(n))
+    tau = np.array([hostile.tau[k] for k in range(n)])
+    assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= TORQUE_LIMIT)
+    assert max(hostile.force.values()) < FORCE_LIMIT
+    core = simulate(scenario('nominal'), 2.0)
+    difference = float(np.max(np.abs(tau - core.tau)))
+    log = procs.log('controller')
+    for reason in ('non_finite', 'rate', 'workspace', 'frame', 'limits', 'future', 'stale'):
+        assert f'({reason})' in log, reason
+    rejected = {key[len('references_rejected_'):]: int(value)
+                for key, value in hostile.diagnostics.items()
+                if key.startswith('references_rejected_')}
+    # Every bad reference that reached the controller was rejected; a flood can overflow the
+    # reliable keep_last(100) queue under load, so DDS may drop a few before delivery. None
+    # was used: the torques equal the clean core run (below).
+    assert 0.9 * hostile.sent <= sum(rejected.values()) <= hostile.sent, rejected
+    assert int(hostile.diagnostics['references_held']) == 0
+    print(f'hostile: {hostile.sent} bad references for {n} steps, rejected {rejected}; '
+          f'max |tau - core| {difference:.2e} N m; max force '
+          f'{max(hostile.force.values()):.1f} N')
+    assert difference < 1e-9
+
+
+@pytest.mark.timeout(90)
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
+def test_signal_stops_every_node_cleanly(procs, tmp_path, signum):
+    """SIGINT / SIGTERM to each node of a running graph: exit 0, no traceback, bag complete."""
+    bag_path = tmp_path / 'signal.mcap'
+    procs.start('recorder', recorder_args(bag_path))
+    for name in ('controller', 'trajectory', 'compensator'):
+        procs.start(name, node_args(name, 'compensated'))
+    procs.start('plant', node_args('plant', 'compensated', '-p', 'duration:=0.0',
+                                   '-p', 'lockstep.wait_for_subscribers:=4'))
+    procs.wait_for('plant', 'sim time 1.00 s', 60,
+                   also_alive=('controller', 'trajectory', 'compensator', 'recorder'))
+    for key in ('compensator', 'controller', 'plant', 'trajectory', 'recorder'):
+        assert procs.stop(key, signum, timeout=15.0) == 0, procs.log(key)
+        assert 'Traceback' not in procs.log(key), procs.log(key)
+    bag = read_bag(bag_path)
+    assert not bag.truncated and len(bag.messages['/joint_states']) >= 200
+
+
+@pytest.mark.timeout(60)
+def test_user_input_errors_are_one_line(tmp_path):
+    """Bad flags, a missing or broken parameter file, a wrong type: one line, exit != 0."""
+    import subprocess
+
+    wrong_type = tmp_path / 'wrong_type.yaml'
+    wrong_type.write_text('controller:\n  ros__parameters:\n    gains:\n      force_mass: 1\n')
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('controller:\n  ros__parameters:\n    gains: [unclosed\n')
+    cases = [
+        (['--bogus'], 'unrecognized arguments: --bogus'),
+        (['--ros-args', '--params-file', '/nonexistent.yaml'], 'Error opening YAML file'),
+        (['--ros-args', '--params-file', str(broken)], "Couldn't parse params file"),
+        (['--ros-args', '--params-file', str(wrong_type)], "'gains.force_mass' has the wrong"),
+        (['--ros-args', '-p', 'safety.stop.force_limit:=-1.0'],
+         "'safety.stop.force_limit' = -1.0 is out of range"),
+    ]
+    for args, expected in cases:
+        done = subprocess.run(['ros2', 'run', 'nnref', 'controller', *args], timeout=30,
+                              stdin=subprocess.DEVNULL, capture_output=True, text=True)
+        lines = (done.stdout + done.stderr).strip().splitlines()
+        assert done.returncode != 0, args
+        assert len(lines) == 1 and expected in lines[0], (args, lines)
