@@ -75,3 +75,40 @@ def test_demo_rejects_bad_options():
         assert result.returncode == 2, result.stderr
         lines = result.stderr.strip().splitlines()
         assert len(lines) == 1 and expected in lines[0], result.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(200)
+def test_sigint_to_the_demo_stops_everything_and_finalizes_the_bag(tmp_path):
+    """Ctrl-C during a run: every process stops, the bag of the running scenario is final."""
+    import signal
+    import time
+
+    before = _nnref_processes()
+    demo = subprocess.Popen(
+        ['bash', str(ROOT / 'scripts' / 'demo.sh'), '--duration', '600', '--scenario',
+         'compensated', '--output', str(tmp_path)], stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=dict(os.environ),
+        start_new_session=True)
+    try:
+        plant_log = tmp_path / 'logs' / 'compensated' / 'plant.log'
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            if plant_log.exists() and 'sim time 1.00 s' in plant_log.read_text():
+                break
+            assert demo.poll() is None, demo.stdout.read()
+            time.sleep(0.2)
+        else:
+            pytest.fail('the compensated run did not reach 1 s of sim time')
+        demo.send_signal(signal.SIGINT)
+        out, _ = demo.communicate(timeout=60)
+    finally:
+        if demo.poll() is None:
+            os.killpg(demo.pid, signal.SIGKILL)
+            demo.wait(timeout=10)
+    assert demo.returncode == 130, out
+    assert 'interrupted' in out
+    assert _nnref_processes() <= before, 'processes left behind after Ctrl-C'
+    bag = read_bag(str(tmp_path / 'compensated.mcap'))
+    assert not bag.truncated
+    assert len(bag.messages['/ft_sensor/wrench']) >= 200
