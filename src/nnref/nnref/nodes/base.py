@@ -42,6 +42,29 @@ class NnrefNode(Node):
         self.create_timer(1.0, self.publish_diagnostics, clock=self.wall_clock)
         return values, config
 
+    def watch_sensors(self, timeout, fault, consequence, level):
+        """Latch ``fault`` when no /joint_states arrived for ``timeout`` wall seconds.
+
+        Call ``sensors_seen()`` on every joint state; the check runs on a 0.1 s wall timer.
+        """
+        self._sensor_timeout = timeout
+        self._sensor_fault = (fault, consequence, level)
+        self._last_sensor_wall = None
+        self.wall_timer(0.1, self._check_sensors)
+
+    def sensors_seen(self):
+        """Note that sensor data arrived now (see ``watch_sensors``)."""
+        self._last_sensor_wall = self.wall_now()
+
+    def _check_sensors(self):
+        last = self._last_sensor_wall
+        if last is not None and self.wall_now() - last > self._sensor_timeout:
+            fault, consequence, level = self._sensor_fault
+            self.count('sensor_timeouts')
+            self.set_fault(fault, f'no /joint_states for {self._sensor_timeout} s '
+                           f'(last step {self.last_step}): {consequence}', level=level)
+            self._last_sensor_wall = None
+
     def wall_timer(self, period, callback):
         """Create a timer on the steady wall clock (it runs whatever sim time does)."""
         return self.create_timer(period, callback, clock=self.wall_clock)

@@ -63,9 +63,7 @@ class CompensatorNode(NnrefNode):
         self.create_subscription(WrenchStamped, TARGET_WRENCH, self._on_target, STEP_QOS)
         self._inputs = ({}, {}, {}, {})  # joint states, wrenches, desired, targets by step
         self._cache = None
-        self._sensor_timeout = values['sensor_timeout']
-        self._last_sensor_wall = None
-        self.wall_timer(0.1, self._watch_inputs)
+        self.watch_sensors(values['sensor_timeout'], 'inputs_lost', 'not publishing', WARN)
 
     def _store(self, slot, msg, value=None):
         k = self.steps.index(msg.header.stamp)
@@ -74,7 +72,7 @@ class CompensatorNode(NnrefNode):
 
     def _on_joint_state(self, msg):
         k = self.steps.index(msg.header.stamp)
-        self._last_sensor_wall = self.wall_now()
+        self.sensors_seen()
         self.clear_fault('inputs_lost')
         if k < self.last_step:
             self.count('time_jumps')
@@ -142,14 +140,6 @@ class CompensatorNode(NnrefNode):
         for store in stores:
             for old in [key for key in store if key < k]:
                 del store[old]
-
-    def _watch_inputs(self):
-        last = self._last_sensor_wall
-        if last is not None and self.wall_now() - last > self._sensor_timeout:
-            self.count('input_timeouts')
-            self.set_fault('inputs_lost', f'no /joint_states for {self._sensor_timeout} s '
-                           f'(last step {self.last_step}): not publishing', level=WARN)
-            self._last_sensor_wall = None
 
     def publish_diagnostics(self):
         """Publish health, faults and counters, the envelope's and guard's included."""

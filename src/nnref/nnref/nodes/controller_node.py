@@ -50,7 +50,7 @@ class ControllerNode(NnrefNode):
                                                latest=not self.lockstep)
         self._timeout = values['lockstep.reference_timeout']
         self._lost_timeout = values['lockstep.lost_reference_timeout']
-        self._sensor_timeout = values['sensor_timeout']
+        self.watch_sensors(values['sensor_timeout'], 'sensors_lost', 'not commanding', ERROR)
         self._pub = self.create_publisher(JointState, JOINT_COMMAND, STEP_QOS)
         self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, STEP_QOS)
         self.create_subscription(WrenchStamped, WRENCH, self._on_wrench, STEP_QOS)
@@ -61,18 +61,16 @@ class ControllerNode(NnrefNode):
         self._sensor_step = None
         self._last_command = None
         self._waiting_since = None
-        self._last_sensor_wall = None
         self._logged_reasons = set()
         if self.lockstep:
             self.wall_timer(0.002, self._check_timeout)
-        self.wall_timer(0.1, self._watch_sensors)
 
     def _on_joint_state(self, msg):
         k = self.steps.index(msg.header.stamp)
         if len(msg.position) != 2 or len(msg.velocity) != 2:
             self.count('joint_states_rejected')
             return
-        self._last_sensor_wall = self.wall_now()
+        self.sensors_seen()
         self.clear_fault('sensors_lost')
         if k < self.last_step:
             self._restart(k)
@@ -195,14 +193,6 @@ class ControllerNode(NnrefNode):
             self._waiting_since = None
         elif self.wall_now() - since > timeout:
             self._try_step(k, timed_out=True)
-
-    def _watch_sensors(self):
-        last = self._last_sensor_wall
-        if last is not None and self.wall_now() - last > self._sensor_timeout:
-            self.count('sensor_timeouts')
-            self.set_fault('sensors_lost', f'no /joint_states for {self._sensor_timeout} s '
-                           f'(last step {self.last_step}): not commanding', level=ERROR)
-            self._last_sensor_wall = None
 
     def publish_diagnostics(self):
         """Publish health, faults and counters, the supervisor's counters included."""

@@ -6,17 +6,18 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
+from nnref.bag.topics import (  # noqa: F401 (re-exported: the node side of the interface)
+    CLOCK,
+    CORRECTION,
+    DESIRED_TRAJECTORY,
+    DIAGNOSTICS,
+    JOINT_COMMAND,
+    JOINT_STATES,
+    REFERENCE_TRAJECTORY,
+    TARGET_WRENCH,
+    WRENCH,
+)
 from nnref.core.signals import Measurement, ReferencePoint
-
-CLOCK = '/clock'
-JOINT_STATES = '/joint_states'
-WRENCH = '/ft_sensor/wrench'
-DESIRED_TRAJECTORY = '/desired_trajectory'
-REFERENCE_TRAJECTORY = '/controller/reference_trajectory'
-TARGET_WRENCH = '/controller/target_wrench'
-JOINT_COMMAND = '/controller/joint_command'
-CORRECTION = '/compensator/correction'
-DIAGNOSTICS = '/diagnostics'
 
 BASE_FRAME = 'base_link'
 TOOL_FRAME = 'tool0'
