@@ -69,6 +69,8 @@ nnref_stop_all() {
       waited=$((waited + 1))
     done
     if kill -0 "$pid" 2>/dev/null; then
+      kill -USR1 "$pid" 2>/dev/null || true  # the node's Python stacks go to its log
+      sleep 0.5
       kill -KILL "$pid" 2>/dev/null || true
       echo "${NNREF_NAMES[$i]} killed"
       status=1

@@ -82,8 +82,9 @@ def extract_signals(bag, link_lengths=LINK_LENGTHS):
     messages = bag.messages
     wrenches = messages.get(topics.WRENCH, [])
     if not wrenches:
+        note = f'; {bag.truncation_note()}' if bag.truncated else ''
         raise BagError(f'{bag.path}: no messages on {topics.WRENCH} (needed for the force '
-                       'metrics)')
+                       f'metrics){note}')
     run = RunSignals(force=Series(_times(wrenches), {
         'fx': np.array([msg.wrench.force.x for _, msg in wrenches])}))
     targets = messages.get(topics.TARGET_WRENCH, [])

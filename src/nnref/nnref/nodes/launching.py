@@ -1,6 +1,8 @@
 """The Jazzy main() of every node: init, spin, clean shutdown, one-line errors."""
 
 import argparse
+import faulthandler
+import signal
 import sys
 
 import rclpy
@@ -50,6 +52,9 @@ def run_node(node_class, args=None, description='', until_done=False):
     A ConfigurationError at start-up prints one line and exits with status 2.
     """
     argv = parse_cli(args, description)
+    # `kill -USR1 <pid>` prints every thread's Python stack to stderr (the scripts do this
+    # before they SIGKILL a node that did not stop).
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init(args=argv)
     node = None
     status = 0
