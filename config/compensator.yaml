@@ -7,14 +7,8 @@ compensator:
     # control period [s]
     period: 0.005
     kinematics:
-      # kinematic link lengths [m]
+      # link lengths for the forward kinematics of the measured joints [m]
       link_lengths: [0.4, 0.4]
-      # kinematic link masses [kg]
-      link_masses: [5.0, 5.0]
-      # kinematic mass distribution
-      mass_model: 'rod'
-      # kinematic gravity along -y [m/s^2]
-      gravity: 0.0
     # learn, frozen (no learning) or off (raw trajectory passes)
     mode: 'learn'
     network:

@@ -36,7 +36,7 @@ while (($#)); do
     --realtime) TIMING=realtime; shift ;;
     --record)
       [[ $# -ge 2 ]] || fail '--record needs a file name'
-      RECORD="$2"; shift 2 ;;
+      RECORD="$(realpath -m -- "$2")"; shift 2 ;;
     -h|--help) sed -n '2,11p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) fail "unknown option '$1' (see --help)" ;;
   esac

@@ -24,10 +24,10 @@ while (($#)); do
       shift 2 ;;
     --load)
       [[ $# -ge 2 && -f "$2" ]] || fail "--load needs an existing weights file"
-      args+=(-p "weights.load_path:=$(cd "$(dirname "$2")" && pwd)/$(basename "$2")"); shift 2 ;;
+      args+=(-p "weights.load_path:=$(realpath -- "$2")"); shift 2 ;;
     --save)
       [[ $# -ge 2 ]] || fail '--save needs a file name'
-      args+=(-p "weights.save_path:=$2"); shift 2 ;;
+      args+=(-p "weights.save_path:=$(realpath -m -- "$2")"); shift 2 ;;
     --realtime) args+=(-p timing:=realtime); shift ;;
     -h|--help) sed -n '2,8p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) fail "unknown option '$1' (see --help)" ;;

@@ -46,13 +46,13 @@ while (($#)); do
     --publish) PUBLISH=1; shift ;;
     --output)
       [[ $# -ge 2 ]] || fail '--output needs a directory'
-      OUTPUT="$2"; shift 2 ;;
+      OUTPUT="$(realpath -m -- "$2")"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) fail "unknown option '$1' (see --help)" ;;
   esac
 done
-if ! [[ "$DURATION" =~ ^[0-9]+([.][0-9]+)?$ ]] || ! awk "BEGIN{exit !($DURATION > 0)}"; then
-  fail "--duration must be a positive number of seconds, got '$DURATION'"
+if ! [[ "$DURATION" =~ ^[0-9]+([.][0-9]+)?$ ]] || ! awk "BEGIN{exit !($DURATION >= 0.005)}"; then
+  fail "--duration must be a positive number of seconds (at least one 0.005 s step), got '$DURATION'"
 fi
 if ((PUBLISH)) && [[ ${#SCENARIOS[@]} -ne 3 || "$TIMING" != lockstep ]]; then
   fail '--publish needs all three scenarios in lockstep'

@@ -165,7 +165,8 @@ def test_requirements_are_pinned():
     reqs = [line for line in lines if line]
     assert reqs
     for req in reqs:
-        assert re.fullmatch(r'[A-Za-z0-9_.\-]+(\[[a-z0-9,]+\])?==[0-9][A-Za-z0-9.]*', req), req
+        assert re.fullmatch(r'[A-Za-z0-9_.\-]+(\[[a-z0-9,]+\])?==[0-9][A-Za-z0-9.]*'
+                            r"(; python_version [<>]=? '3\.[0-9]+')?", req), req
     for line in (ROOT / 'requirements.txt').read_text().splitlines():
         if line.startswith('ros-jazzy-'):
             assert line.rstrip().endswith('# ros'), line

@@ -65,6 +65,26 @@ class NnrefNode(Node):
                            f'(last step {self.last_step}): {consequence}', level=level)
             self._last_sensor_wall = None
 
+    def step_of(self, stamp):
+        """Return the step index of a stamp; report a stamp off this node's step grid."""
+        k = self.steps.index(stamp)
+        if self.steps.offset_ns(stamp, k):
+            self.count('off_grid_stamps')
+            self.set_fault('period_mismatch', f'stamp {stamp.sec}.{stamp.nanosec:09d} s is not '
+                           f'on the {self.steps.period} s step grid: every node needs the same '
+                           "'period'", level=ERROR)
+        return k
+
+    def note_sensor_step(self, k):
+        """Report a gap between consecutive /joint_states steps (another period, lost steps)."""
+        previous = getattr(self, '_sensor_step_seen', None)
+        if previous is not None and k > previous + 1:
+            self.count('step_gaps')
+            self.set_fault('step_gap', f'/joint_states jumped from step {previous} to {k}: '
+                           "a different 'period' in the plant, or lost steps", level=WARN)
+        if previous is None or k != previous:
+            self._sensor_step_seen = k
+
     def wall_timer(self, period, callback):
         """Create a timer on the steady wall clock (it runs whatever sim time does)."""
         return self.create_timer(period, callback, clock=self.wall_clock)

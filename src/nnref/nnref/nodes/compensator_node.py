@@ -5,6 +5,8 @@ republishes the rewritten trajectory on the controller's reference topic. Nothin
 never talks to the controller in any other way.
 """
 
+import os
+
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -47,6 +49,10 @@ class CompensatorNode(NnrefNode):
         values, self.config = self.configure(COMPENSATOR_PARAMS, compensator_config)
         self.compensator = ReferenceCompensator(self.config)
         self._save_path = values['weights.save_path']
+        save_dir = os.path.dirname(os.path.abspath(self._save_path)) if self._save_path else ''
+        if save_dir and not (os.path.isdir(save_dir) and os.access(save_dir, os.W_OK)):
+            raise ConfigurationError(f"parameter 'weights.save_path': directory {save_dir} "
+                                     'does not exist or is not writable')
         if values['weights.load_path']:
             try:
                 self.compensator.load_weights(values['weights.load_path'])
@@ -66,13 +72,17 @@ class CompensatorNode(NnrefNode):
         self.watch_sensors(values['sensor_timeout'], 'inputs_lost', 'not publishing', WARN)
 
     def _store(self, slot, msg, value=None):
-        k = self.steps.index(msg.header.stamp)
+        k = self.step_of(msg.header.stamp)
         self._inputs[slot][k] = msg if value is None else value
-        self._try_step(k)
+        self._try_step(k, duplicate=slot == 0 and k == self.last_step)
 
     def _on_joint_state(self, msg):
-        k = self.steps.index(msg.header.stamp)
+        if len(msg.position) != 2 or len(msg.velocity) != 2:
+            self.count('joint_states_rejected')
+            return
+        k = self.step_of(msg.header.stamp)
         self.sensors_seen()
+        self.note_sensor_step(k)
         self.clear_fault('inputs_lost')
         if k < self.last_step:
             self.count('time_jumps')
@@ -97,7 +107,7 @@ class CompensatorNode(NnrefNode):
     def _on_target(self, msg):
         self._store(3, msg, msg.wrench.force.x)
 
-    def _try_step(self, k):
+    def _try_step(self, k, duplicate=False):
         stores = self._inputs
         if not self.lockstep:
             # Sensor data of one step, with the latest desired point and target.
@@ -112,7 +122,9 @@ class CompensatorNode(NnrefNode):
                 return  # the task stopped: do not invent references from an old point
             raw, f_d = stores[2][max(stores[2])], stores[3][max(stores[3])]
         elif k <= self.last_step:
-            if k == self.last_step and self._cache is not None and k in stores[0]:
+            # The plant re-published step k (its command got lost): answer once, on the
+            # repeated joint state, with the very same messages.
+            if duplicate and self._cache is not None:
                 self.count('duplicates_answered')
                 self._publish(*self._cache)
             return
@@ -160,7 +172,12 @@ class CompensatorNode(NnrefNode):
     def shutdown(self):
         """Save the weights if a save path is configured."""
         if self._save_path:
-            self.compensator.save_weights(self._save_path)
+            try:
+                self.compensator.save_weights(self._save_path)
+            except OSError as exc:
+                self.get_logger().error(f'cannot save weights to {self._save_path}: '
+                                        f'{exc.strerror}')
+                return
             self.get_logger().info(f'weights saved to {self._save_path}')
 
 

@@ -12,15 +12,19 @@ from nnref.core.compensator import (
     TrainingSignalConfig,
 )
 from nnref.core.envelope import EnvelopeConfig, FALLBACKS
+from nnref.core.model import TwoLinkParameters
 from nnref.core.network import NetworkConfig
-from nnref.nodes.common_params import arm_from, arm_params, BIG, timing_params
+from nnref.nodes.common_params import BIG, timing_params
 from nnref.nodes.parameters import Param
 
 _net, _train, _scale, _comp = (NetworkConfig(), TrainingSignalConfig(), InputScaling(),
                                CompensatorConfig())
 _env = EnvelopeConfig()
 
-COMPENSATOR_PARAMS = timing_params() + arm_params('kinematics', _comp.kinematics, 'kinematic') + [
+COMPENSATOR_PARAMS = timing_params() + [
+    Param('kinematics.link_lengths', tuple(_comp.kinematics.link_lengths),
+          'link lengths for the forward kinematics of the measured joints [m]', low=1e-3,
+          high=10.0, length=2),
     Param('mode', _comp.mode, 'learn, frozen (no learning) or off (raw trajectory passes)',
           choices=MODES),
     Param('network.hidden', _net.hidden, 'hidden units', low=1, high=1000),
@@ -92,7 +96,8 @@ def compensator_config(v):
         scaling=InputScaling(position=v['scaling.position'], velocity=v['scaling.velocity'],
                              acceleration=v['scaling.acceleration'], force=v['scaling.force'],
                              error=v['scaling.error'], error_rate=v['scaling.error_rate']),
-        contact_threshold=v['contact_threshold'], kinematics=arm_from(v, 'kinematics'),
+        contact_threshold=v['contact_threshold'],
+        kinematics=TwoLinkParameters(link_lengths=v['kinematics.link_lengths']),
         period=v['period'],
         envelope=EnvelopeConfig(max_correction=v['envelope.max_correction'],
                                 max_rate=v['envelope.max_rate'],

@@ -66,25 +66,26 @@ class ControllerNode(NnrefNode):
             self.wall_timer(0.002, self._check_timeout)
 
     def _on_joint_state(self, msg):
-        k = self.steps.index(msg.header.stamp)
+        k = self.step_of(msg.header.stamp)
         if len(msg.position) != 2 or len(msg.velocity) != 2:
             self.count('joint_states_rejected')
             return
         self.sensors_seen()
+        self.note_sensor_step(k)
         self.clear_fault('sensors_lost')
         if k < self.last_step:
             self._restart(k)
         self._sensor_step = k if self._sensor_step is None else max(self._sensor_step, k)
         self._joint_states[k] = msg
-        self._try_step(k)
+        self._try_step(k, duplicate=k == self.last_step)
 
     def _on_wrench(self, msg):
-        k = self.steps.index(msg.header.stamp)
+        k = self.step_of(msg.header.stamp)
         self._wrenches[k] = msg
         self._try_step(k)
 
     def _on_reference(self, msg):
-        k = self.steps.index(msg.header.stamp)
+        k = self.step_of(msg.header.stamp)
         try:
             point = reference_from_msg(msg)
         except (ValueError, IndexError):
@@ -103,11 +104,11 @@ class ControllerNode(NnrefNode):
         self._try_step(k)
 
     def _on_target(self, msg):
-        k = self.steps.index(msg.header.stamp)
+        k = self.step_of(msg.header.stamp)
         self._targets[k] = msg.wrench.force.x
         self._try_step(k)
 
-    def _try_step(self, k, timed_out=False):
+    def _try_step(self, k, timed_out=False, duplicate=False):
         if not self.lockstep:
             # A real cycle: compute once the sensor data of the newest step is complete,
             # with the latest valid reference and target, whatever their step.
@@ -118,8 +119,9 @@ class ControllerNode(NnrefNode):
             self._compute(k, js, wr, target)
             return
         if k <= self.last_step:
-            if k == self.last_step and self._last_command is not None:
-                self._pub.publish(self._last_command)  # a re-published step: answer again
+            # The plant re-published step k: answer once, on the repeated joint state.
+            if duplicate and self._last_command is not None:
+                self._pub.publish(self._last_command)
                 self.count('duplicates_answered')
             return
         js, wr = self._joint_states.get(k), self._wrenches.get(k)

@@ -6,6 +6,7 @@ a quick, deterministic run. A probe node records what crosses the topics.
 
 import argparse
 from dataclasses import dataclass
+import signal
 import sys
 import time
 
@@ -16,6 +17,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -74,6 +76,7 @@ class GraphRun:
     wall_time: float
     steps: int
     counters: dict
+    sim_time: float
 
 
 def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='events',
@@ -88,10 +91,15 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
     merged = load_param_files(files)
     extra = {n: dict(v) for n, v in (overrides or {}).items()}
     use_compensator = scenario == 'compensated' if compensator is None else compensator
-    extra.setdefault('plant', {}).setdefault('duration', float(duration))
+    if duration is not None:
+        extra.setdefault('plant', {}).setdefault('duration', float(duration))
+    extra.setdefault('plant', {})
     extra['plant'].setdefault('lockstep.wait_for_subscribers', 4 if use_compensator else 3)
     context = Context()
-    rclpy.init(context=context, domain_id=domain_id)
+    # No rclpy signal handlers: they would not stop this loop; Ctrl-C raises
+    # KeyboardInterrupt in the caller's thread as usual (and main() maps SIGTERM to it).
+    rclpy.init(context=context, domain_id=domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
     nodes = []
     try:
         def make(cls, name, cli_args=()):
@@ -112,7 +120,11 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
         for node in nodes:
             ex.add_node(node)
         start = time.perf_counter()
-        ex.spin_until_future_complete(plant.done, timeout_sec=timeout)
+        # EventsExecutor.spin_until_future_complete() does not return when Ctrl-C shuts the
+        # context down (rclpy Jazzy); a bounded spin_once loop does.
+        deadline = start + timeout
+        while not plant.done.done() and time.perf_counter() < deadline:
+            ex.spin_once(timeout_sec=0.1)
         wall = time.perf_counter() - start
         if not plant.done.done():
             raise TimeoutError(f'graph did not finish {duration} s of sim time in {timeout} s')
@@ -126,7 +138,8 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
         ex.shutdown()
         counters = {node.get_name(): dict(node.counters) for node in nodes
                     if hasattr(node, 'counters')}
-        return GraphRun(result=result, wall_time=wall, steps=n, counters=counters)
+        return GraphRun(result=result, wall_time=wall, steps=n, counters=counters,
+                        sim_time=n * plant.config.period)
     finally:
         for node in nodes:
             if hasattr(node, 'shutdown'):
@@ -174,13 +187,17 @@ def main(args=None):
                                      description='Run the whole nnref graph in one process.')
     parser.add_argument('--scenario', default='compensated',
                         choices=('nominal', 'uncertain', 'compensated'))
-    parser.add_argument('--duration', type=float, default=5.0, help='sim time [s]')
+    parser.add_argument('--duration', type=float, default=None,
+                        help="sim time [s] (default: the plant's parameter, 5.0)")
     parser.add_argument('--executor', default='events', choices=tuple(EXECUTORS))
     parser.add_argument('--params-file', action='append', default=None,
                         help='parameter files to use instead of the scenario files')
     ns = parser.parse_args(sys.argv[1:] if args is None else args)
-    if not ns.duration > 0.0:
-        parser.error('--duration must be > 0')
+    for signum in (signal.SIGINT, signal.SIGTERM):  # both stop like Ctrl-C, also when the
+        signal.signal(signum, signal.default_int_handler)  # shell started us in background
+    if ns.duration is not None and not ns.duration >= 0.005:
+        print('graph: error: --duration must be at least one period (0.005 s)', file=sys.stderr)
+        return 2
     try:
         run = run_graph(ns.scenario, ns.duration, param_files=ns.params_file,
                         executor=ns.executor)
@@ -188,6 +205,7 @@ def main(args=None):
         print(f'graph: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        print('graph: interrupted', file=sys.stderr)
         return 130
     r = run.result
     after = r.t >= 0.5
@@ -195,7 +213,7 @@ def main(args=None):
     f_err = r.desired_force - r.force[:, 0]
     y_err = r.desired[:, 1] - r.tool[:, 1]
     print(f'{ns.scenario}: {run.steps} steps in {run.wall_time:.2f} s wall '
-          f'({run.steps * 0.005 / run.wall_time:.1f}x real time, {ns.executor} executor); '
+          f'({run.sim_time / run.wall_time:.1f}x real time, {ns.executor} executor); '
           f'RMS force error last 1 s {np.sqrt(np.mean(f_err[last] ** 2)):.3f} N; '
           f'RMS y error after 0.5 s {1e3 * np.sqrt(np.mean(y_err[after] ** 2)):.3f} mm')
     return 0

@@ -47,6 +47,10 @@ class StepClock:
         ns = stamp.sec * 1_000_000_000 + stamp.nanosec
         return (ns + self._period_ns // 2) // self._period_ns
 
+    def offset_ns(self, stamp, k):
+        """Return how far a stamp is from the grid point of step k [ns] (0 when on it)."""
+        return stamp.sec * 1_000_000_000 + stamp.nanosec - k * self._period_ns
+
     def time(self, k):
         """Return t_k = k * period [s], computed exactly like the core plant does."""
         return k * self.period

@@ -33,7 +33,7 @@ class Param:
     high: Optional[float] = None
     choices: Optional[Sequence[str]] = None
     length: Optional[int] = None
-    read_only: bool = False
+    read_only: bool = True  # nodes read their configuration once, at start-up
 
     def descriptor(self):
         """Return the ParameterDescriptor advertised for this parameter."""

@@ -17,7 +17,7 @@ from nnref.nodes.interface import (
     wrench_msg,
 )
 from nnref.nodes.launching import run_node
-from nnref.nodes.parameters import Param
+from nnref.nodes.parameters import ConfigurationError, Param
 from nnref.nodes.plant_params import plant_config, PLANT_PARAMS
 
 EXTRA_PARAMS = [
@@ -43,8 +43,15 @@ class PlantNode(NnrefNode):
         """Build the plant from parameters."""
         super().__init__('plant', **kwargs)
         values, self.config = self.configure(PLANT_PARAMS + EXTRA_PARAMS, plant_config)
-        self.plant = Plant(self.config)
+        try:
+            self.plant = Plant(self.config)
+        except ValueError as exc:
+            raise ConfigurationError(f"parameter 'initial_position': {exc}") from None
         self.total_steps = int(round(values['duration'] / self.config.period))
+        if values['duration'] > 0.0 and self.total_steps == 0:
+            raise ConfigurationError(
+                f"parameter 'duration' = {values['duration']} is shorter than one period "
+                f'({self.config.period} s); 0.0 means run until stopped')
         self._resend_timeout = values['lockstep.resend_timeout']
         self._wait_for = values['lockstep.wait_for_subscribers']
         self._start_delay = values['start_delay']
@@ -118,7 +125,7 @@ class PlantNode(NnrefNode):
             self._publish_step()
 
     def _on_command(self, msg):
-        k = self.steps.index(msg.header.stamp)
+        k = self.step_of(msg.header.stamp)
         if self.lockstep:
             if not self._started or k != self.plant.step_index or self.done.done():
                 self.count('commands_ignored')

@@ -26,6 +26,7 @@ from nnref.bag import definitions
 from nnref.bag.qos import QosDescription, to_yaml
 from nnref.bag.topics import INTERFACE_TYPES
 from nnref.bag.writer import BagWriter, stamp_ns
+from nnref.nodes.launching import parse_cli
 from nnref.nodes.recorder_config import declare_recorder_parameters, RecorderConfigError
 
 
@@ -199,6 +200,7 @@ def _request_shutdown(signum, frame):
 
 def main(args=None):
     """Run the recorder until Ctrl-C or SIGTERM; exit 1 with one line when it cannot start."""
+    args = parse_cli(args, 'MCAP recorder of the nnref topics (rosbag2-style .mcap).')
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _request_shutdown)
     signal.signal(signal.SIGTERM, _request_shutdown)

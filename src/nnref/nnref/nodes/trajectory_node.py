@@ -37,13 +37,11 @@ class TrajectoryNode(NnrefNode):
         self._cache = None
 
     def _on_step(self, msg):
-        k = self.steps.index(msg.header.stamp)
-        if k == 0 and self.last_step > 0:
+        k = self.step_of(msg.header.stamp)
+        self.note_sensor_step(k)
+        if k < self.last_step:
             self.count('time_jumps')  # a restarted plant: start the task over
             self.last_step = -1
-        if k < self.last_step:
-            self.count('old_steps_ignored')
-            return
         if k == self.last_step:
             self.count('duplicates_answered')
         else:
