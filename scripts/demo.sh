@@ -153,8 +153,10 @@ for scenario in "${SCENARIOS[@]}"; do
   labels+=(--label "$scenario")
 done
 echo
+claims=()
+((${#SCENARIOS[@]} == 3)) && claims=(--claims "$BAGS/claims.md")
 ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --figures "$BAGS/figures" \
-  --markdown "$BAGS/results.md"
+  --markdown "$BAGS/results.md" "${claims[@]}"
 ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --json >"$BAGS/metrics.json"
 
 if ((PUBLISH)); then
@@ -164,4 +166,5 @@ echo
 echo "[demo] bags:    ${bags[*]}"
 echo "[demo] figures: $BAGS/figures/"
 echo "[demo] table:   $BAGS/results.md (JSON: $BAGS/metrics.json)"
+((${#claims[@]})) && echo "[demo] claims:  $BAGS/claims.md"
 echo "[demo] logs:    $BAGS/logs/"

@@ -3,31 +3,34 @@
 import pathlib
 
 from nnref.analysis.metrics import compute_metrics
-from nnref.analysis.report import BagReport, format_markdown
+from nnref.analysis.report import BagReport, format_claims, format_markdown
 from nnref.analysis.signals import signals_from_simulation
 from nnref.core.scenarios import scenario
 from nnref.core.simulation import simulate
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-BEGIN = '<!-- results:begin'
-END = '<!-- results:end -->'
 
 
-def _published_table():
+def _published(name):
     readme = (ROOT / 'README.md').read_text(encoding='utf-8')
-    block = readme.split(BEGIN, 1)[1].split('-->', 1)[1].split(END, 1)[0]
-    return block.strip()
+    block = readme.split(f'<!-- {name}:begin', 1)[1].split('-->', 1)[1]
+    return block.split(f'<!-- {name}:end -->', 1)[0].strip()
 
 
-def test_readme_table_equals_a_fresh_computation():
-    """Lockstep bags equal the core simulation, so the core recomputes the published table."""
+def test_readme_tables_equal_a_fresh_computation():
+    """The published metrics and claims tables equal a fresh computation.
+
+    Lockstep bags equal the core simulation (tests/test_demo.py checks that to 1e-9), so the
+    core recomputes both tables exactly.
+    """
     reports = []
     for name in ('nominal', 'uncertain', 'compensated'):
         preset = scenario(name)
         signals = signals_from_simulation(simulate(preset, 5.0), preset.compensator is not None)
         reports.append(BagReport(label=name, path='', truncated=False, recovered=0, note='',
                                  signals=signals, metrics=compute_metrics(signals)))
-    assert _published_table() == format_markdown(reports).strip()
+    assert _published('results') == format_markdown(reports).strip()
+    assert _published('claims') == format_claims(reports).strip()
 
 
 def test_published_figures_exist():

@@ -6,7 +6,13 @@ import sys
 from nnref.analysis.kinematics import LINK_LENGTHS
 from nnref.analysis.metrics import CONTACT_THRESHOLD_N
 from nnref.analysis.reader import BagError
-from nnref.analysis.report import analyze_bag, format_markdown, format_table, to_json
+from nnref.analysis.report import (
+    analyze_bag,
+    format_claims,
+    format_markdown,
+    format_table,
+    to_json,
+)
 
 
 def build_parser():
@@ -17,6 +23,9 @@ def build_parser():
     parser.add_argument('--json', action='store_true', help='print JSON instead of a table')
     parser.add_argument('--figures', metavar='DIR', help='write PNG figures to DIR')
     parser.add_argument('--markdown', metavar='FILE', help='also write the table as Markdown')
+    parser.add_argument('--claims', metavar='FILE',
+                        help='also write the demo claims check (needs bags labelled nominal, '
+                             'uncertain, compensated) as Markdown')
     parser.add_argument('--label', action='append', metavar='NAME',
                         help='name of a bag in table and legends (once per bag, in order)')
     parser.add_argument('--contact-threshold', type=float, default=CONTACT_THRESHOLD_N,
@@ -52,12 +61,19 @@ def main(argv=None):
         if report.note:
             print(f'analyze: {report.path}: {report.note}', file=sys.stderr)
     print(to_json(reports) if args.json else format_table(reports), end='\n' if args.json else '')
-    if args.markdown:
+    outputs = [(args.markdown, format_markdown)]
+    if args.claims:
+        if {'nominal', 'uncertain', 'compensated'} - {r.label for r in reports}:
+            _fail('--claims needs bags labelled nominal, uncertain and compensated')
+        outputs.append((args.claims, format_claims))
+    for path, formatter in outputs:
+        if not path:
+            continue
         try:
-            with open(args.markdown, 'w', encoding='utf-8') as f:
-                f.write(format_markdown(reports))
+            with open(path, 'w', encoding='utf-8') as f:
+                f.write(formatter(reports))
         except OSError as error:
-            _fail(f'cannot write {args.markdown}: {error.strerror}')
+            _fail(f'cannot write {path}: {error.strerror}')
     if args.figures:
         from nnref.analysis.figures import write_figures
 

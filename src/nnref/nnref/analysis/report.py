@@ -119,6 +119,53 @@ def format_markdown(reports):
     return '\n'.join(lines) + '\n'
 
 
+def _verdict(ok):
+    return 'met' if ok else '**not met**'
+
+
+def format_claims(reports):
+    """Return the demo's acceptance claims, checked on nominal/uncertain/compensated reports.
+
+    The claims are those of the paper reproduction (README 'Results'): first contact at
+    0.13 +- 0.03 s, nominal force within +-1 N after settling into +-5 %, y RMS <= 1 mm after
+    0.5 s, and compensated errors <= 1 N / 1 mm and at least 5x smaller than uncertain.
+    """
+    m = {r.label: r.metrics for r in reports}
+    nom, unc, com = m['nominal'], m['uncertain'], m['compensated']
+    f_ratio = unc.force_rms_error_last_second / com.force_rms_error_last_second
+    y_ratio = unc.y_rms_error_after_0_5 / com.y_rms_error_after_0_5
+    settle_2 = ('never' if com.settling_time_2 is None else f'{com.settling_time_2:.3f} s')
+    rows = [
+        ('nominal: first contact at about 0.13 s (± 0.03 s)',
+         f'{nom.first_contact_time:.3f} s', abs(nom.first_contact_time - 0.13) <= 0.03),
+        ('nominal: force within ±1 N of 20 N once settled',
+         f'max error {nom.force_max_error_after_settling:.2f} N after '
+         f'{nom.settling_time_5:.3f} s', nom.force_max_error_after_settling <= 1.0),
+        ('nominal: RMS y error after 0.5 s ≤ 1 mm', f'{1e3 * nom.y_rms_error_after_0_5:.3f} mm',
+         nom.y_rms_error_after_0_5 <= 1e-3),
+        ('uncertain: force and y tracking clearly degraded (Figs. 7, 9)',
+         f'force RMS {unc.force_rms_error_last_second:.3f} N (nominal '
+         f'{nom.force_rms_error_last_second:.3f} N); y RMS {1e3 * unc.y_rms_error_after_0_5:.1f}'
+         f' mm (nominal {1e3 * nom.y_rms_error_after_0_5:.3f} mm)',
+         unc.force_rms_error_last_second > 10 * nom.force_rms_error_last_second
+         and unc.y_rms_error_after_0_5 > 10 * nom.y_rms_error_after_0_5),
+        ('compensated: RMS force error over the last second ≤ 1 N, ≥ 5× smaller than uncertain',
+         f'{com.force_rms_error_last_second:.3f} N, {f_ratio:.1f}× smaller',
+         com.force_rms_error_last_second <= 1.0 and f_ratio >= 5.0),
+        ('compensated: RMS y error after 0.5 s ≤ 1 mm, ≥ 5× smaller than uncertain',
+         f'{1e3 * com.y_rms_error_after_0_5:.3f} mm, {y_ratio:.0f}× smaller',
+         com.y_rms_error_after_0_5 <= 1e-3 and y_ratio >= 5.0),
+        ('"the force overshoot is settled down within 0.5 seconds" (Fig. 7), ±5 % band',
+         f'inside ±5 % for good from {com.settling_time_5:.3f} s',
+         com.settling_time_5 is not None and com.settling_time_5 <= 0.5),
+        ('the same, ±2 % band', f'inside ±2 % for good from {settle_2}',
+         com.settling_time_2 is not None and com.settling_time_2 <= 0.5),
+    ]
+    lines = ['| claim | measured | |', '|---|---|---|']
+    lines += [f'| {claim} | {measured} | {_verdict(ok)} |' for claim, measured, ok in rows]
+    return '\n'.join(lines) + '\n'
+
+
 def to_json(reports):
     """Return the reports as JSON text."""
     return json.dumps({'bags': [report.to_dict() for report in reports]}, indent=2)
