@@ -9,10 +9,9 @@ Force-controlled direction: x (the wall normal). Position-controlled direction: 
 """
 
 from dataclasses import dataclass, field
-import math
 
 from nnref.core.model import TwoLinkArm, TwoLinkParameters
-from nnref.core.supervisor import SafetyConfig
+from nnref.core.supervisor import SafetyConfig, saturate
 
 NOMINAL_MODEL_KINDS = ('rigid_body', 'diagonal')
 
@@ -164,8 +163,6 @@ class ImpedanceController:
             (d11, d22), d12, h1, h2 = self.config.model.inertia, 0.0, 0.0, 0.0
         tau1 = d11 * qdd1 + d12 * qdd2 + h1 + j11 * fx + j21 * fy
         tau2 = d12 * qdd1 + d22 * qdd2 + h2 + j12 * fx + j22 * fy
-        lim1, lim2 = self.config.torque_limit
-        sat1 = min(lim1, max(-lim1, tau1)) if math.isfinite(tau1) else 0.0
-        sat2 = min(lim2, max(-lim2, tau2)) if math.isfinite(tau2) else 0.0
-        self.saturated = sat1 != tau1 or sat2 != tau2
-        return sat1, sat2
+        tau = saturate((tau1, tau2), self.config.torque_limit)
+        self.saturated = tau != (tau1, tau2)
+        return tau

@@ -36,7 +36,7 @@ class SafetyConfig:
 
 
 def saturate(tau, limits):
-    """Return tau clamped to +-limits per joint; a non-finite torque becomes 0."""
+    """Return tau clamped to +-limits per joint [N·m]; a non-finite torque becomes 0."""
     return tuple(min(lim, max(-lim, t)) if math.isfinite(t) else 0.0
                  for t, lim in zip(tau, limits))
 
