@@ -193,6 +193,15 @@ def run(duration=5.0, repeats=5, plant_steps=500):
     }
 
 
+def emit_json(result, output=None):
+    """Print ``result`` as JSON and also write it to the file ``output`` when given."""
+    text = json.dumps(result, indent=1)
+    if output:
+        with open(output, 'w', encoding='utf-8') as f:
+            f.write(text + '\n')
+    print(text)
+
+
 def main(args=None):
     """Command line: time the core and write/print the summaries as JSON."""
     parser = argparse.ArgumentParser(prog='python -m nnref.bench.core_bench',
@@ -205,11 +214,7 @@ def main(args=None):
     if not ns.duration > 0.0 or ns.repeats < 1 or ns.plant_steps < 1:
         parser.error('--duration must be > 0, --repeats and --plant-steps >= 1')
     result = run(ns.duration, ns.repeats, ns.plant_steps)
-    text = json.dumps(result, indent=1)
-    if ns.output:
-        with open(ns.output, 'w', encoding='utf-8') as f:
-            f.write(text + '\n')
-    print(text)
+    emit_json(result, ns.output)
     return 0
 
 

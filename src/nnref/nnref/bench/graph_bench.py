@@ -7,10 +7,9 @@ executor) with SingleThreadedExecutor and EventsExecutor, interleaved. The time 
 """
 
 import argparse
-import json
 import sys
 
-from nnref.bench.core_bench import summary
+from nnref.bench.core_bench import emit_json, summary
 from nnref.nodes.graph import run_graph
 
 PERIOD = 0.005
@@ -43,11 +42,7 @@ def main(args=None):
         s = summary(samples)
         s['rtf'] = PERIOD * 1e6 / s['median']
         result[f'{name}_us'] = s
-    text = json.dumps(result, indent=1)
-    if ns.output:
-        with open(ns.output, 'w', encoding='utf-8') as f:
-            f.write(text + '\n')
-    print(text)
+    emit_json(result, ns.output)
     return 0
 
 
