@@ -2,6 +2,8 @@
 # compose network. Run from the repository root:
 #   docker compose -f docker/compose.yaml up --build
 # Recordings land in ./bags on the host. Node parameters: see README '## Topic interface'.
+# The plant stops after its 'duration' (5 s of sim time); Ctrl-C then stops the other services
+# (SIGTERM: the recorder finalizes bags/compose.mcap).
 x-nnref: &nnref
   image: nnref:latest
   build:
@@ -16,27 +18,30 @@ x-nnref: &nnref
   init: true
 
 services:
+  # The 'compensated' scenario (uncertain.yaml + compensated.yaml); in lockstep the plant waits
+  # for the four subscribers of /joint_states (controller, trajectory, compensator, recorder).
   plant:
     <<: *nnref
-    command: [ros2, run, nnref, plant]
+    command: [ros2, run, nnref, plant, --ros-args, --params-file, config/plant.yaml,
+              --params-file, config/scenarios/uncertain.yaml,
+              -p, lockstep.wait_for_subscribers:=4, -p, start_delay:=2.0]
   controller:
     <<: *nnref
-    command: [ros2, run, nnref, controller]
-    depends_on: [plant]
+    command: [ros2, run, nnref, controller, --ros-args, --params-file, config/controller.yaml,
+              --params-file, config/scenarios/uncertain.yaml]
   trajectory:
     <<: *nnref
-    command: [ros2, run, nnref, trajectory]
-    depends_on: [plant]
+    command: [ros2, run, nnref, trajectory, --ros-args, --params-file, config/trajectory.yaml]
   compensator:
     <<: *nnref
-    command: [ros2, run, nnref, compensator]
-    depends_on: [controller]
+    command: [ros2, run, nnref, compensator, --ros-args, --params-file,
+              config/compensator.yaml, --params-file, config/scenarios/compensated.yaml]
   recorder:
     <<: *nnref
-    command: [ros2, run, nnref, recorder]
+    command: [ros2, run, nnref, recorder, --ros-args, --params-file, config/recorder.yaml,
+              -p, output:=bags/compose.mcap, -p, overwrite:=true]
     volumes:
       - ../bags:/nnref/bags
-    depends_on: [plant]
 
 networks:
   nnref: {}
