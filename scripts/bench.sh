@@ -91,17 +91,6 @@ vmhwm() {
   awk '/^VmHWM:/ {print $2}' "/proc/$1/status" 2>/dev/null || true
 }
 
-# bench_start NAME LOG COMMAND...: like nnref_start, for a command that is not `ros2 run nnref`
-# (stopped by nnref_stop_all with the others).
-bench_start() {
-  local name="$1" log="$2"
-  shift 2
-  "$@" </dev/null >"$log" 2>&1 &
-  NNREF_PIDS+=("$!")
-  NNREF_NAMES+=("$name")
-  NNREF_LOGS+=("$log")
-}
-
 declare -A PEAK=()
 # sample_memory: remember the VmHWM of every started process (it only grows while alive).
 sample_memory() {
@@ -123,41 +112,13 @@ write_memory() {
 }
 
 # wait_plant LIMIT PHASE: wait (at most LIMIT s) for the plant to exit, sampling memory; fail if
-# a process dies or the time is up.
+# a process dies, the time is up or the plant exits non-zero.
 wait_plant() {
-  local limit="$1" phase="$2" pid dead start=$SECONDS
-  pid="${NNREF_PIDS[$(nnref_index plant)]}"
-  while kill -0 "$pid" 2>/dev/null; do
-    sample_memory
-    if ! dead="$(nnref_check_alive)" && [[ "$dead" != plant ]]; then
-      echo "[bench] error: $dead died during $phase; log: ${NNREF_LOGS[$(nnref_index "$dead")]}" >&2
-      tail -n 5 "${NNREF_LOGS[$(nnref_index "$dead")]}" >&2 || true
-      return 1
-    fi
-    if ((SECONDS - start > limit)); then
-      echo "[bench] error: $phase did not finish within $limit s; logs in $OUT/logs" >&2
-      return 1
-    fi
-    sleep 0.2
-  done
-  wait "$pid" || { echo "[bench] error: the plant of $phase exited non-zero" >&2; return 1; }
-}
-
-# start_graph TIMING LOGDIR BAG PLANT_ARGS...: recorder, controller, compensator, trajectory,
-# then the plant (compensated scenario), as separate `ros2 run` processes.
-start_graph() {
-  local timing="$1" logs="$2" bag="$3" node
-  shift 3
-  mkdir -p "$logs"
-  nnref_start recorder "$logs/recorder.log" recorder --ros-args \
-    --params-file config/recorder.yaml -p "output:=$bag" -p overwrite:=true
-  for node in controller compensator trajectory; do
-    mapfile -t args < <(nnref_node_args "$node" compensated "$ROOT")
-    nnref_start "$node" "$logs/$node.log" "$node" "${args[@]}" -p "timing:=$timing"
-  done
-  mapfile -t args < <(nnref_node_args plant compensated "$ROOT")
-  nnref_start plant "$logs/plant.log" plant "${args[@]}" -p "timing:=$timing" \
-    -p lockstep.wait_for_subscribers:="${WAIT_FOR:-4}" -p start_delay:=1.0 "$@"
+  if ! nnref_wait_plant "$1" sample_memory; then
+    echo "[bench] error: $2: $NNREF_WAIT_ERROR" >&2
+    return 1
+  fi
+  ((NNREF_PLANT_RC == 0)) || { echo "[bench] error: the plant of $2 exited non-zero" >&2; return 1; }
 }
 
 # stop_graph PHASE: sample memory, stop everything, fail on an unclean exit.
@@ -181,7 +142,8 @@ timeout 600 python -m nnref.bench.graph_bench --duration "$DURATION" \
   || { tail -n 20 "$OUT/logs/graph.txt" >&2; fail 'in-process graph benchmark failed'; }
 
 echo "[bench] multi-process lockstep graph (${DURATION} s sim, recorder on)"
-start_graph lockstep "$OUT/logs/lockstep" "$OUT/lockstep.mcap" -p "duration:=$DURATION"
+nnref_start_scenario compensated lockstep "$OUT/logs/lockstep" "$OUT/lockstep.mcap" 0 \
+  -p "duration:=$DURATION"
 wait_plant "$((60 + ${DURATION%.*} * 20))" lockstep || fail 'multi-process lockstep run failed'
 stop_graph lockstep || fail 'multi-process lockstep run did not stop cleanly'
 python -m nnref.bench.process_bench span "$OUT/logs/lockstep/plant.log" \
@@ -189,9 +151,10 @@ python -m nnref.bench.process_bench span "$OUT/logs/lockstep/plant.log" \
 
 echo "[bench] real-time mode, 200 Hz for ${RT_DURATION} s (recorder and timing probe on)"
 mkdir -p "$OUT/logs/realtime"
-bench_start probe "$OUT/logs/realtime/probe.log" python -m nnref.bench.timing_probe \
+nnref_spawn probe "$OUT/logs/realtime/probe.log" python -m nnref.bench.timing_probe \
   --output "$OUT/probe.txt" --max-seconds "$((120 + ${RT_DURATION%.*}))"
-WAIT_FOR=5 start_graph realtime "$OUT/logs/realtime" "$OUT/realtime.mcap" \
+# The timing probe is a fifth /joint_states subscriber.
+nnref_start_scenario compensated realtime "$OUT/logs/realtime" "$OUT/realtime.mcap" 1 \
   -p "duration:=$RT_DURATION"
 wait_plant "$((60 + ${RT_DURATION%.*} * 2))" realtime || fail 'real-time run failed'
 stop_graph realtime || fail 'real-time run did not stop cleanly'

@@ -77,17 +77,13 @@ nnref_start plant "$LOGS/plant.log" plant "${plant_args[@]}" -p "timing:=$TIMING
 echo "[cell] $SCENARIO, $TIMING; logs in $LOGS"
 ((DIRECT)) || echo '[cell] waiting for a compensator on /desired_trajectory (scripts/compensator.sh)'
 
-plant_pid="${NNREF_PIDS[$(nnref_index plant)]}"
-while kill -0 "$plant_pid" 2>/dev/null; do
-  if ! dead="$(nnref_check_alive)" && [[ "$dead" != plant ]]; then
-    echo "[cell] error: $dead died; log: ${NNREF_LOGS[$(nnref_index "$dead")]}" >&2
-    nnref_stop_all 5 || true
-    exit 1
-  fi
-  sleep 0.2
-done
-rc=0
-wait "$plant_pid" || rc=$?
+# --duration 0 runs until Ctrl-C: no time limit on the wait.
+if ! nnref_wait_plant $((${DURATION%.*} > 0 ? 60 + ${DURATION%.*} * 20 : 1 << 40)); then
+  echo "[cell] error: $NNREF_WAIT_ERROR" >&2
+  nnref_stop_all 5 || true
+  exit 1
+fi
+rc=$NNREF_PLANT_RC
 stop_rc=0
 nnref_stop_all 10 || stop_rc=$?
 [[ "$rc" == 0 && "$stop_rc" == 0 ]] || { echo "[cell] error: unclean exit" >&2; exit 1; }

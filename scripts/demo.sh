@@ -81,61 +81,32 @@ on_signal() {
 }
 trap on_signal INT TERM
 
-run_scenario() {
-  local scenario="$1" logs="$BAGS/logs/$1" bag="$BAGS/$1.mcap" subscribers=3
-  local timing=(-p "timing:=$TIMING")
-  rm -rf "$logs"
-  mkdir -p "$logs"
-  mapfile -t ctrl_args < <(nnref_node_args controller "$scenario" "$ROOT")
-  mapfile -t traj_args < <(nnref_node_args trajectory "$scenario" "$ROOT")
-  mapfile -t plant_args < <(nnref_node_args plant "$scenario" "$ROOT")
-  nnref_start recorder "$logs/recorder.log" recorder --ros-args \
-    --params-file config/recorder.yaml -p "output:=$bag" -p overwrite:=true
-  nnref_start controller "$logs/controller.log" controller "${ctrl_args[@]}" "${timing[@]}"
-  if [[ "$scenario" == compensated ]]; then
-    mapfile -t comp_args < <(nnref_node_args compensator "$scenario" "$ROOT")
-    nnref_start compensator "$logs/compensator.log" compensator "${comp_args[@]}" "${timing[@]}"
-    nnref_start trajectory "$logs/trajectory.log" trajectory "${traj_args[@]}" "${timing[@]}"
-    subscribers=4
-  else
-    # No compensator: the task's trajectory is the controller's reference (a remapping).
-    nnref_start trajectory "$logs/trajectory.log" trajectory "${traj_args[@]}" "${timing[@]}" \
-      -r /desired_trajectory:=/controller/reference_trajectory
-  fi
-  nnref_start plant "$logs/plant.log" plant "${plant_args[@]}" "${timing[@]}" \
-    -p "duration:=$DURATION" -p "lockstep.wait_for_subscribers:=$subscribers" \
-    -p start_delay:=1.0 -p progress_period:=0.5
+show_progress() {
+  local reached
+  reached="$(grep -o 'sim time [0-9.]* s' "$logs/plant.log" 2>/dev/null | tail -n 1 || true)"
+  printf '\r[demo] %-11s %-22s (%3d s wall)' "$scenario" "${reached:-starting...}" "$1"
+}
 
-  local plant_pid="${NNREF_PIDS[$(nnref_index plant)]}" start=$SECONDS dead reached
-  local limit=$((60 + ${DURATION%.*} * 20))
-  while kill -0 "$plant_pid" 2>/dev/null; do
-    if ! dead="$(nnref_check_alive)" && [[ "$dead" != plant ]]; then
-      printf '\n'
-      echo "[demo] error: $dead died during '$scenario'; its log:" \
-        "${NNREF_LOGS[$(nnref_index "$dead")]}" >&2
-      tail -n 5 "${NNREF_LOGS[$(nnref_index "$dead")]}" >&2 || true
-      nnref_stop_all 5 >&2 || true
-      exit 1
+run_scenario() {
+  local scenario="$1" logs="$BAGS/logs/$1" start=$SECONDS
+  rm -rf "$logs"
+  nnref_start_scenario "$scenario" "$TIMING" "$logs" "$BAGS/$scenario.mcap" 0 \
+    -p "duration:=$DURATION" -p progress_period:=0.5
+  if ! nnref_wait_plant $((60 + ${DURATION%.*} * 20)) show_progress; then
+    printf '\n'
+    echo "[demo] error: '$scenario': $NNREF_WAIT_ERROR" >&2
+    if [[ -n "$NNREF_WAIT_DEAD" ]]; then
+      tail -n 5 "${NNREF_LOGS[$(nnref_index "$NNREF_WAIT_DEAD")]}" >&2 || true
     fi
-    if ((SECONDS - start > limit)); then
-      printf '\n'
-      echo "[demo] error: '$scenario' did not finish within ${limit} s; logs in $logs" >&2
-      nnref_stop_all 5 >&2 || true
-      exit 1
-    fi
-    reached="$(grep -o 'sim time [0-9.]* s' "$logs/plant.log" 2>/dev/null | tail -n 1 || true)"
-    printf '\r[demo] %-11s %-22s (%3d s wall)' "$scenario" "${reached:-starting...}" \
-      $((SECONDS - start))
-    sleep 0.2
-  done
-  local plant_rc=0
-  wait "$plant_pid" || plant_rc=$?
+    nnref_stop_all 5 >&2 || true
+    exit 1
+  fi
   printf '\r[demo] %-11s finished %s s of sim time in %d s wall\n' "$scenario" "$DURATION" \
     $((SECONDS - start))
   local stop_rc=0
   nnref_stop_all 10 >"$logs/stop.txt" || stop_rc=$?
-  if [[ "$stop_rc" != 0 || "$plant_rc" != 0 ]]; then
-    echo "[demo] error: '$scenario' did not exit cleanly (plant exit $plant_rc):" >&2
+  if [[ "$stop_rc" != 0 || "$NNREF_PLANT_RC" != 0 ]]; then
+    echo "[demo] error: '$scenario' did not exit cleanly (plant exit $NNREF_PLANT_RC):" >&2
     cat "$logs/stop.txt" >&2
     exit 1
   fi

@@ -7,15 +7,22 @@ NNREF_PIDS=()
 NNREF_NAMES=()
 NNREF_LOGS=()
 
-# nnref_start NAME LOG EXECUTABLE [ARGS...]: start `ros2 run nnref EXECUTABLE ARGS...` in the
-# background, output to LOG.
-nnref_start() {
+# nnref_spawn NAME LOG COMMAND...: start COMMAND in the background, output to LOG, and remember
+# it for nnref_stop_all.
+nnref_spawn() {
   local name="$1" log="$2"
   shift 2
-  ros2 run nnref "$@" </dev/null >"$log" 2>&1 &
+  "$@" </dev/null >"$log" 2>&1 &
   NNREF_PIDS+=("$!")
   NNREF_NAMES+=("$name")
   NNREF_LOGS+=("$log")
+}
+
+# nnref_start NAME LOG EXECUTABLE [ARGS...]: nnref_spawn of `ros2 run nnref EXECUTABLE ARGS...`.
+nnref_start() {
+  local name="$1" log="$2"
+  shift 2
+  nnref_spawn "$name" "$log" ros2 run nnref "$@"
 }
 
 # nnref_node_args NODE SCENARIO: the --ros-args of NODE for SCENARIO (node file + overlays).
@@ -30,6 +37,64 @@ nnref_node_args() {
     *) echo "unknown scenario $scenario" >&2; return 2 ;;
   esac
   printf '%s\n' "${args[@]}"
+}
+
+# nnref_start_scenario SCENARIO TIMING LOGDIR BAG EXTRA [PLANT_ARGS...]: the graph of SCENARIO
+# as separate processes: recorder (to BAG), controller, compensator (compensated only), trajectory
+# (remapped onto the controller's reference when there is no compensator), then the plant, which
+# in lockstep waits for every /joint_states subscriber (EXTRA more than the graph's own) and then
+# 1 s for the other endpoints to match. Run from the repository root.
+nnref_start_scenario() {
+  local scenario="$1" timing="$2" logs="$3" bag="$4" extra="$5" subscribers=3 node
+  local args=()
+  shift 5
+  mkdir -p "$logs"
+  nnref_start recorder "$logs/recorder.log" recorder --ros-args \
+    --params-file config/recorder.yaml -p "output:=$bag" -p overwrite:=true
+  for node in controller compensator trajectory; do
+    if [[ "$node" == compensator && "$scenario" != compensated ]]; then
+      continue
+    fi
+    mapfile -t args < <(nnref_node_args "$node" "$scenario" "$PWD")
+    args+=(-p "timing:=$timing")
+    if [[ "$node" == trajectory && "$scenario" != compensated ]]; then
+      args+=(-r /desired_trajectory:=/controller/reference_trajectory)
+    fi
+    nnref_start "$node" "$logs/$node.log" "$node" "${args[@]}"
+  done
+  [[ "$scenario" == compensated ]] && subscribers=4
+  mapfile -t args < <(nnref_node_args plant "$scenario" "$PWD")
+  nnref_start plant "$logs/plant.log" plant "${args[@]}" -p "timing:=$timing" \
+    -p "lockstep.wait_for_subscribers:=$((subscribers + extra))" -p start_delay:=1.0 "$@"
+}
+
+# nnref_wait_plant LIMIT [HOOK]: wait at most LIMIT s for the plant to exit, calling
+# `HOOK ELAPSED_S` every 0.2 s. Returns 0 with NNREF_PLANT_RC = the plant's exit status, or 1
+# with NNREF_WAIT_ERROR set (and NNREF_WAIT_DEAD naming the process) when another process
+# died or the time ran out.
+nnref_wait_plant() {
+  local limit="$1" hook="${2:-}" pid dead start=$SECONDS
+  NNREF_PLANT_RC=0
+  NNREF_WAIT_ERROR=''
+  NNREF_WAIT_DEAD=''
+  pid="${NNREF_PIDS[$(nnref_index plant)]}"
+  while kill -0 "$pid" 2>/dev/null; do
+    if [[ -n "$hook" ]]; then
+      "$hook" $((SECONDS - start))
+    fi
+    if ! dead="$(nnref_check_alive)" && [[ "$dead" != plant ]]; then
+      NNREF_WAIT_DEAD="$dead"
+      NNREF_WAIT_ERROR="$dead died; its log: ${NNREF_LOGS[$(nnref_index "$dead")]}"
+      return 1
+    fi
+    if ((SECONDS - start > limit)); then
+      NNREF_WAIT_ERROR="the run did not finish within $limit s"
+      return 1
+    fi
+    sleep 0.2
+  done
+  wait "$pid" || NNREF_PLANT_RC=$?
+  return 0
 }
 
 # nnref_index NAME: the index of a started process, or nothing.
