@@ -8,7 +8,9 @@ import dataclasses
 
 import numpy as np
 
-CONTACT_THRESHOLD_N = 0.5
+from nnref.core.controller import ControllerConfig
+
+CONTACT_THRESHOLD_N = ControllerConfig().contact_threshold  # the sealed controller's rule
 BANDS = (0.05, 0.02)
 Y_SETTLE_S = 0.5
 LAST_WINDOW_S = 1.0
