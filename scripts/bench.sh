@@ -1,14 +1,18 @@
 #!/usr/bin/env bash
 # nnref benchmarks (issue 8): one table, ratios measured in the same run, and a BENCH line.
 #
-#   scripts/bench.sh [--quick] [--duration S] [--rt-duration S] [--repeats N] [--output DIR]
+#   scripts/bench.sh [--quick] [--duration S] [--rt-duration S] [--repeats N]
+#                    [--rt-sched fifo|other] [--output DIR]
 #
-# Stages: core (ROS-free closed loop, network, plant; scalar vs numpy), in-process lockstep
-# graph (SingleThreadedExecutor, EventsExecutor), multi-process lockstep graph (separate
-# `ros2 run` processes with the recorder, as the demo), real-time mode at 200 Hz with the
-# recorder and a timing probe, recorder throughput (bursts from a test publisher), peak RSS of
-# each node process. --duration: sim seconds of the lockstep runs (default 5); --rt-duration:
-# wall seconds of the real-time run (default 30); --quick: tiny sizes for a smoke run.
+# Stages: core (ROS-free closed loop, network, plant: C kernel, scalar Python, numpy),
+# in-process lockstep graph (SingleThreadedExecutor, EventsExecutor; with and without the probe),
+# multi-process lockstep graph (separate `ros2 run` processes, without and with the recorder),
+# the machine's own timing floor (a bare 200 Hz loop), real-time mode at 200 Hz with the recorder
+# and a timing probe, recorder throughput (bursts from a test publisher), peak RSS of each node
+# process. --duration: sim seconds of the lockstep runs (default 5); --rt-duration: wall seconds
+# of the real-time run and of the floor loop (default 30); --rt-sched: fifo (default, where
+# permitted) moves plant, controller, compensator and trajectory to SCHED_FIFO once the graph is
+# up, other leaves every process on the default policy; --quick: tiny sizes for a smoke run.
 # Writes DIR (default bags/bench)/*.json, logs and bags; prints the table of
 # `python -m nnref.bench.report DIR`, whose last line is the BENCH line.
 set -euo pipefail
@@ -21,6 +25,7 @@ GRAPH_REPEATS=3
 RATES=(1000 2000 5000 10000 20000)
 BURST_SECONDS=2
 OUTPUT=''
+RT_SCHED=fifo
 
 usage() {
   sed -n '2,14p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
@@ -48,6 +53,9 @@ while (($#)); do
       [[ $# -ge 2 && "$2" =~ ^[1-9][0-9]*$ ]] || fail '--repeats needs an integer >= 1'
       REPEATS="$2"; GRAPH_REPEATS="$2"; shift 2 ;;
     --output) [[ $# -ge 2 ]] || fail '--output needs a directory'; OUTPUT="$2"; shift 2 ;;
+    --rt-sched)
+      [[ $# -ge 2 && ( "$2" == fifo || "$2" == other ) ]] || fail '--rt-sched needs fifo or other'
+      RT_SCHED="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) fail "unknown option '$1' (see --help)" ;;
   esac
@@ -141,25 +149,62 @@ timeout 600 python -m nnref.bench.graph_bench --duration "$DURATION" \
   --repeats "$GRAPH_REPEATS" --output "$OUT/graph.json" >"$OUT/logs/graph.txt" 2>&1 \
   || { tail -n 20 "$OUT/logs/graph.txt" >&2; fail 'in-process graph benchmark failed'; }
 
-echo "[bench] multi-process lockstep graph (${DURATION} s sim, recorder on)"
-nnref_start_scenario compensated lockstep "$OUT/logs/lockstep" "$OUT/lockstep.mcap" 0 \
-  -p "duration:=$DURATION"
+echo "[bench] multi-process lockstep graph (${DURATION} s sim), without the recorder"
+nnref_start_scenario compensated lockstep "$OUT/logs/lockstep" '' 0 -p "duration:=$DURATION"
 wait_plant "$((60 + ${DURATION%.*} * 20))" lockstep || fail 'multi-process lockstep run failed'
 stop_graph lockstep || fail 'multi-process lockstep run did not stop cleanly'
 python -m nnref.bench.process_bench span "$OUT/logs/lockstep/plant.log" \
   --output "$OUT/multiproc.json" >/dev/null
+
+echo "[bench] multi-process lockstep graph (${DURATION} s sim), with the recorder (as the demo)"
+nnref_start_scenario compensated lockstep "$OUT/logs/lockstep-recorded" "$OUT/lockstep.mcap" 0 \
+  -p "duration:=$DURATION"
+wait_plant "$((60 + ${DURATION%.*} * 20))" lockstep-recorded \
+  || fail 'multi-process lockstep run (recorded) failed'
+stop_graph lockstep-recorded || fail 'multi-process lockstep run (recorded) did not stop cleanly'
+python -m nnref.bench.process_bench span "$OUT/logs/lockstep-recorded/plant.log" \
+  --output "$OUT/multiproc_recorded.json" >/dev/null
+
+FIFO_NODES=(plant:80 controller:70 compensator:60 trajectory:60 probe:50)
+FIFO_PRIO=0
+if [[ "$RT_SCHED" == fifo ]]; then
+  if nnref_fifo_available; then
+    FIFO_PRIO=80
+  else
+    echo '[bench] SCHED_FIFO is not permitted here (needs CAP_SYS_NICE): real-time run on' \
+      'the default policy' >&2
+    RT_SCHED=other
+  fi
+fi
+echo "[bench] machine floor: a bare 200 Hz loop for ${RT_DURATION} s (policy: $RT_SCHED)"
+python -m nnref.bench.machine floor --duration "$RT_DURATION" --fifo "$FIFO_PRIO" \
+  --output "$OUT/floor.json" >/dev/null
 
 echo "[bench] real-time mode, 200 Hz for ${RT_DURATION} s (recorder and timing probe on)"
 mkdir -p "$OUT/logs/realtime"
 nnref_spawn probe "$OUT/logs/realtime/probe.log" python -m nnref.bench.timing_probe \
   --output "$OUT/probe.txt" --max-seconds "$((120 + ${RT_DURATION%.*}))"
 # The timing probe is a fifth /joint_states subscriber.
+STEAL0="$(python -m nnref.bench.machine steal)"
 nnref_start_scenario compensated realtime "$OUT/logs/realtime" "$OUT/realtime.mcap" 1 \
   -p "duration:=$RT_DURATION"
+SCHED_LABEL=SCHED_OTHER
+if [[ "$RT_SCHED" == fifo ]]; then
+  # Once the plant has its subscribers and publishes the handshake step, start-up is over.
+  for _ in $(seq 1200); do
+    grep -q 'handshake:' "$OUT/logs/realtime/plant.log" 2>/dev/null && break
+    nnref_check_alive >/dev/null || break
+    sleep 0.05
+  done
+  nnref_set_fifo "${FIFO_NODES[@]}" || fail 'could not move the graph to SCHED_FIFO'
+  SCHED_LABEL="SCHED_FIFO (${FIFO_NODES[*]})"
+fi
 wait_plant "$((60 + ${RT_DURATION%.*} * 2))" realtime || fail 'real-time run failed'
+STEAL1="$(python -m nnref.bench.machine steal)"
 stop_graph realtime || fail 'real-time run did not stop cleanly'
 python -m nnref.bench.process_bench realtime --probe "$OUT/probe.txt" \
-  --bag "$OUT/realtime.mcap" --output "$OUT/rt.json" >/dev/null
+  --bag "$OUT/realtime.mcap" --sched "$SCHED_LABEL" \
+  --steal "$(awk "BEGIN{print $STEAL1 - $STEAL0}")" --output "$OUT/rt.json" >/dev/null
 
 echo "[bench] recorder throughput: bursts at ${RATES[*]} msg/s, ${BURST_SECONDS} s each"
 mkdir -p "$OUT/logs/recorder"

@@ -25,6 +25,23 @@ nnref_start() {
   nnref_spawn "$name" "$log" ros2 run nnref "$@"
 }
 
+# nnref_fifo_available: true when this shell may put processes under SCHED_FIFO (CAP_SYS_NICE).
+nnref_fifo_available() {
+  command -v chrt >/dev/null 2>&1 && chrt -f 1 true 2>/dev/null
+}
+
+# nnref_set_fifo NAME:PRIORITY...: move every thread of the running processes NAME to the
+# real-time policy SCHED_FIFO at PRIORITY (chrt -a). Done once the graph is up, so that start-up
+# (imports, DDS discovery) competes fairly with the processes that stay SCHED_OTHER.
+nnref_set_fifo() {
+  local entry name prio i
+  for entry in "$@"; do
+    name="${entry%%:*}" prio="${entry#*:}"
+    i="$(nnref_index "$name")" || return 1
+    chrt -a -f -p "$prio" "${NNREF_PIDS[$i]}" >/dev/null || return 1
+  done
+}
+
 # nnref_node_args NODE SCENARIO: the --ros-args of NODE for SCENARIO (node file + overlays).
 nnref_node_args() {
   local node="$1" scenario="$2" root="$3"
@@ -40,7 +57,7 @@ nnref_node_args() {
 }
 
 # nnref_start_scenario SCENARIO TIMING LOGDIR BAG EXTRA [PLANT_ARGS...]: the graph of SCENARIO
-# as separate processes: recorder (to BAG), controller, compensator (compensated only), trajectory
+# as separate processes: recorder (to BAG; none when BAG is empty), controller, compensator (compensated only), trajectory
 # (remapped onto the controller's reference when there is no compensator), then the plant, which
 # in lockstep waits for every /joint_states subscriber (EXTRA more than the graph's own) and then
 # 1 s for the other endpoints to match. Run from the repository root.
@@ -49,8 +66,12 @@ nnref_start_scenario() {
   local args=()
   shift 5
   mkdir -p "$logs"
-  nnref_start recorder "$logs/recorder.log" recorder --ros-args \
-    --params-file config/recorder.yaml -p "output:=$bag" -p overwrite:=true
+  if [[ -n "$bag" ]]; then
+    nnref_start recorder "$logs/recorder.log" recorder --ros-args \
+      --params-file config/recorder.yaml -p "output:=$bag" -p overwrite:=true
+  else
+    subscribers=2
+  fi
   for node in controller compensator trajectory; do
     if [[ "$node" == compensator && "$scenario" != compensated ]]; then
       continue
@@ -62,7 +83,7 @@ nnref_start_scenario() {
     fi
     nnref_start "$node" "$logs/$node.log" "$node" "${args[@]}"
   done
-  [[ "$scenario" == compensated ]] && subscribers=4
+  [[ "$scenario" == compensated ]] && subscribers=$((subscribers + 1))
   mapfile -t args < <(nnref_node_args plant "$scenario" "$PWD")
   nnref_start plant "$logs/plant.log" plant "${args[@]}" -p "timing:=$timing" \
     -p "lockstep.wait_for_subscribers:=$((subscribers + extra))" -p start_delay:=1.0 "$@"

@@ -2,7 +2,7 @@
 
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = 'nnref'
 
@@ -16,6 +16,12 @@ EXECUTABLES = {
     'analyze': 'nnref.analysis.cli:main',
 }
 
+# The plant's compiled RK4 kernel: bit for bit the Python reference (see nnref/core/_rk4.c for
+# why these flags).
+RK4 = Extension('nnref.core._rk4', ['nnref/core/_rk4.c'],
+                extra_compile_args=['-O2', '-ffp-contract=off', '-fno-fast-math',
+                                    '-fno-builtin-sin', '-fno-builtin-cos'])
+
 setup(
     name=package_name,
     version='0.1.0',
@@ -27,7 +33,8 @@ setup(
         ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
     ],
     install_requires=['setuptools'],
-    zip_safe=True,
+    ext_modules=[RK4],
+    zip_safe=False,
     maintainer='nnref maintainers',
     maintainer_email='maintainers@nnref.dev',
     description='Neural reference compensation for impedance force control (sealed controller).',

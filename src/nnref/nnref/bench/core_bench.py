@@ -1,13 +1,15 @@
-"""ROS-free benchmarks: closed loop, network and plant; scalar Python against numpy.
+"""ROS-free benchmarks: closed loop, network and plant; C kernel, scalar Python and numpy.
 
 No rclpy here. ``python -m nnref.bench.core_bench --duration 5 --repeats 5 --output core.json``
 times
 
 - core: ``simulate(scenario('compensated'))`` (plant with its RK4 sub-steps, task, compensator
-  with forward + update, supervisor and controller), µs per 5 ms control step;
+  with forward + update, supervisor and controller), µs per 5 ms control step, with the plant's
+  compiled kernel (the default) and with its Python reference kernel;
 - network: forward + update of the compensator network, replaying the (u, v) sequence that the
   compensated closed loop feeds it, scalar (``NeuralNetwork``) and numpy (``NumpyNetwork``);
-- plant: one control step (10 RK4 sub-steps), scalar (``Plant``) and numpy (``numpy_plant``).
+- plant: one control step (10 RK4 sub-steps): compiled kernel (``Plant``, kernel 'c'), scalar
+  Python (kernel 'python') and numpy (``numpy_plant``).
 
 Every figure is the median over ``repeats`` runs (the spread is reported too).
 """
@@ -33,15 +35,18 @@ def summary(samples):
             'n': len(samples)}
 
 
-def time_core(duration=5.0, repeats=5):
-    """Return the µs per control step of the compensated closed loop, one value per repeat."""
+def time_core(duration=5.0, repeats=5, kernels=('c', 'python')):
+    """Return {kernel: [µs per control step, ...]} of the compensated closed loop."""
     sc = scenario('compensated')
     steps = int(round(duration / sc.plant.period))
-    out = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        simulate(sc, duration)
-        out.append((time.perf_counter() - start) / steps * 1e6)
+    out = {kernel: [] for kernel in kernels}
+    for kernel in kernels:  # warm-up (first calls, caches), not timed
+        simulate(sc, min(duration, 0.25), plant_kernel=kernel)
+    for _ in range(repeats):  # interleaved, so that both see the same machine load
+        for kernel in kernels:
+            start = time.perf_counter()
+            simulate(sc, duration, plant_kernel=kernel)
+            out[kernel].append((time.perf_counter() - start) / steps * 1e6)
     return out
 
 
@@ -159,22 +164,25 @@ def numpy_plant(config):
 
 
 def time_plant(steps=500, repeats=5):
-    """Return {'scalar': [...], 'numpy': [...]} µs per control step, and the deviation."""
+    """Return {'c': [...], 'python': [...], 'numpy': [...]} µs per control step, deviations."""
     config = scenario('compensated').plant
     taus = [(20.0 * math.sin(0.01 * k), 5.0 * math.cos(0.013 * k)) for k in range(steps)]
-    result = {'scalar': [], 'numpy': []}
+    result = {'c': [], 'python': [], 'numpy': []}
     for _ in range(repeats):
-        plant = Plant(config)
-        start = time.perf_counter()
-        for tau in taus:
-            plant.step(tau)
-        result['scalar'].append((time.perf_counter() - start) / steps * 1e6)
+        plants = {}
+        for kernel in ('c', 'python'):
+            plant = plants[kernel] = Plant(config, kernel=kernel)
+            start = time.perf_counter()
+            for tau in taus:
+                plant.step(tau)
+            result[kernel].append((time.perf_counter() - start) / steps * 1e6)
         step, state = numpy_plant(config), Plant(config).state
         start = time.perf_counter()
         for tau in taus:
             state = step(state, tau)
         result['numpy'].append((time.perf_counter() - start) / steps * 1e6)
     result['numpy_max_deviation'] = float(np.max(np.abs(np.array(plant.state) - state)))
+    result['c_equals_python'] = plants['c'].state == plants['python'].state
     return result
 
 
@@ -185,10 +193,12 @@ def run(duration=5.0, repeats=5, plant_steps=500):
     plant = time_plant(plant_steps, repeats)
     return {
         'duration': duration, 'repeats': repeats,
-        'core_us': summary(core),
+        'core_us': summary(core['c']), 'core_python_plant_us': summary(core['python']),
         'nn_us': summary(network['scalar']), 'nn_numpy_us': summary(network['numpy']),
         'nn_numpy_max_deviation': network['numpy_max_deviation'],
-        'plant_us': summary(plant['scalar']), 'plant_numpy_us': summary(plant['numpy']),
+        'plant_us': summary(plant['c']), 'plant_python_us': summary(plant['python']),
+        'plant_numpy_us': summary(plant['numpy']),
+        'plant_c_equals_python': plant['c_equals_python'],
         'plant_numpy_max_deviation': plant['numpy_max_deviation'],
     }
 

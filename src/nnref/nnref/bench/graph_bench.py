@@ -1,9 +1,10 @@
 """In-process lockstep graph: µs per step and real-time factor per executor.
 
 ``python -m nnref.bench.graph_bench --duration 5 --repeats 3 --output graph.json`` runs
-``nnref.nodes.graph.run_graph('compensated')`` (all nodes and the probe in one process, one
-executor) with SingleThreadedExecutor and EventsExecutor, interleaved. The time is
-``GraphRun.wall_time``: from the first spin to the plant's last step.
+``nnref.nodes.graph.run_graph('compensated')`` (all nodes in one process, one executor) with
+SingleThreadedExecutor and EventsExecutor, interleaved, each with and without the probe that
+records what crosses the topics (``record=False``: plant, trajectory, compensator and controller
+alone). The time is ``GraphRun.wall_time``: from the first spin to the plant's last step.
 """
 
 import argparse
@@ -17,12 +18,18 @@ EXECUTORS = ('single', 'events')
 
 
 def time_graph(duration=5.0, repeats=3, executors=EXECUTORS):
-    """Return {executor: [µs per step, ...]} for the compensated graph in lockstep."""
-    out = {name: [] for name in executors}
+    """Return {key: [µs per step, ...]} for the compensated graph in lockstep.
+
+    Keys: '<executor>' (graph alone) and '<executor>_probe' (with the recording probe).
+    """
+    out = {}
     for _ in range(repeats):
         for name in executors:
-            run = run_graph('compensated', duration, executor=name, timeout=60.0 + 20 * duration)
-            out[name].append(run.wall_time / run.steps * 1e6)
+            for record in (False, True):
+                run = run_graph('compensated', duration, executor=name, record=record,
+                                timeout=60.0 + 20 * duration)
+                key = name + ('_probe' if record else '')
+                out.setdefault(key, []).append(run.wall_time / run.steps * 1e6)
     return out
 
 

@@ -98,6 +98,9 @@ def main(args=None):
     rt.add_argument('--probe', required=True)
     rt.add_argument('--bag', required=True)
     rt.add_argument('--period', type=float, default=0.005)
+    rt.add_argument('--sched', default='SCHED_OTHER', help='scheduling of the graph, a label')
+    rt.add_argument('--steal', type=float, default=float('nan'),
+                    help='CPU steal time during the run [s]')
     rt.add_argument('--output', required=True)
     rec = sub.add_parser('recorder')
     rec.add_argument('--sent', required=True)
@@ -114,14 +117,20 @@ def main(args=None):
     from nnref.analysis.reader import read_bag  # only here: mcap decoding is slow to import
     if ns.command == 'realtime':
         receive, stamps = read_probe(ns.probe)
+        # Step 0 is the start handshake (published, then held until its command arrives): the
+        # 200 Hz cycle starts with step 1.
+        receive = [r for r, s in zip(receive, stamps) if s != min(stamps)]
         data = period_stats(receive, ns.period)
         data['stamps_unique'] = len(set(stamps))
-        bag = read_bag(ns.bag, topics=['/diagnostics', '/joint_states'])
+        data['sched'], data['steal_s'] = ns.sched, ns.steal
+        bag = read_bag(ns.bag, topics=['/diagnostics', '/joint_states',
+                                       '/controller/joint_command'])
         counters = last_counters(bag)
         data['plant_counters'] = counters
         data['late_cycles'] = int(counters.get('late_cycles', 0))
         data['missed_commands'] = int(counters.get('missed_commands', 0))
         data['bag_joint_states'] = len(bag.messages.get('/joint_states', []))
+        data['bag_joint_commands'] = len(bag.messages.get('/controller/joint_command', []))
         _write(ns.output, data)
         return 0
     with open(ns.sent, encoding='utf-8') as f:

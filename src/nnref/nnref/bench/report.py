@@ -1,8 +1,9 @@
 """The table of scripts/bench.sh, from the JSON files of one run, and its BENCH line.
 
-``python -m nnref.bench.report DIR`` reads DIR/core.json, graph.json, multiproc.json, rt.json,
-recorder.json and memory.txt (whichever exist; a missing figure reads n/a in the table and nan
-or -1 in the BENCH line) and prints a markdown table against the targets of issue 8, then
+``python -m nnref.bench.report DIR`` reads DIR/core.json, graph.json, multiproc.json,
+multiproc_recorded.json, floor.json, rt.json, recorder.json and memory.txt (whichever exist; a
+missing figure reads n/a in the table and nan or -1 in the BENCH line) and prints a markdown
+table against the targets of issue 8, then
 
 ``BENCH core_us=<float> nn_us=<float> inproc_us=<float> ratio=<float> multiproc_rtf=<float>
 rt_missed=<int> rt_p99_ms=<float>`` as its last line.
@@ -69,14 +70,19 @@ def _median(data, key):
 
 
 def figures(directory):
-    """Return (bench dict, table rows) of one bench run directory."""
+    """Return (bench dict, table rows) of one bench run directory.
+
+    The BENCH line's inproc_us and multiproc_rtf are the graph alone (no probe, no recorder:
+    they are instruments, and their cost is in the rows next to them).
+    """
     core, graph = load(directory, 'core.json'), load(directory, 'graph.json')
     multi, rt = load(directory, 'multiproc.json'), load(directory, 'rt.json')
+    multi_rec, floor = load(directory, 'multiproc_recorded.json'), load(directory, 'floor.json')
     rec = load(directory, 'recorder.json')
     core_us, nn_us = _median(core, 'core_us'), _median(core, 'nn_us')
-    events_us, single_us = _median(graph, 'events_us'), _median(graph, 'single_us')
-    inproc_us = min(events_us, single_us) if not math.isnan(events_us + single_us) else \
-        (events_us if not math.isnan(events_us) else single_us)
+    alone = [us for us in (_median(graph, 'events_us'), _median(graph, 'single_us'))
+             if not math.isnan(us)]
+    inproc_us = min(alone) if alone else math.nan
     bench = {
         'core_us': core_us, 'nn_us': nn_us, 'inproc_us': inproc_us,
         'ratio': inproc_us / core_us if core_us > 0 else math.nan,
@@ -97,29 +103,54 @@ def figures(directory):
         s = data[key]
         return f' ({s["min"]:.1f}-{s["max"]:.1f}, n={s["n"]})'
 
-    rows = [('core closed loop, µs/step (compensated)', f(core_us) + spread(core, 'core_us'),
-             '≤ 50', ok(None if math.isnan(core_us) else core_us <= 50.0)),
+    identical = core.get('plant_c_equals_python') if core else None
+    rows = [('core closed loop, µs/step (compensated; compiled plant kernel)',
+             f(core_us) + spread(core, 'core_us'), '≤ 50',
+             ok(None if math.isnan(core_us) else core_us <= 50.0)),
+            ('core closed loop, µs/step (Python plant kernel)',
+             f(_median(core, 'core_python_plant_us')), '', ''),
             ('network forward+update, µs (scalar)', f(nn_us, '%.2f') + spread(core, 'nn_us'),
              '≤ 10', ok(None if math.isnan(nn_us) else nn_us <= 10.0)),
             ('network forward+update, µs (numpy)', f(_median(core, 'nn_numpy_us'), '%.2f'),
              '', ''),
-            ('plant step (10 RK4 sub-steps), µs (scalar)', f(_median(core, 'plant_us')), '', ''),
-            ('plant step, µs (numpy vectors + 2x2 solve)',
+            ('plant step (10 RK4 sub-steps), µs: compiled kernel (_rk4.c)',
+             f(_median(core, 'plant_us'), '%.2f')
+             + ('' if identical is None else
+                ' (bit for bit the Python kernel: ' + ('yes' if identical else 'NO') + ')'),
+             '', ''),
+            ('plant step, µs: scalar Python kernel', f(_median(core, 'plant_python_us')), '', ''),
+            ('plant step, µs: numpy vectors + 2x2 solve',
              f(_median(core, 'plant_numpy_us')), '', '')]
-    for name, us in (('SingleThreadedExecutor', single_us), ('EventsExecutor', events_us)):
-        rtf = PERIOD_US / us if us > 0 else math.nan
-        rows.append((f'in-process lockstep graph, {name}: µs/step (x real time)',
-                     f'{f(us, "%.0f")} ({f(rtf)}x)', '≤ 250 (≥ 20x)',
-                     ok(None if math.isnan(us) else us <= 250.0)))
-    rows.append(('ratio in-process graph / core (best executor)', f(bench['ratio']), '≤ 3',
+    for key, name in (('single', 'SingleThreadedExecutor'), ('events', 'EventsExecutor')):
+        for suffix, what in (('', 'graph alone'), ('_probe', 'with the recording probe')):
+            us = _median(graph, f'{key}{suffix}_us')
+            rtf = PERIOD_US / us if us > 0 else math.nan
+            rows.append((f'in-process lockstep graph, {name}, {what}: µs/step (x real time)',
+                         f'{f(us, "%.0f")} ({f(rtf)}x)', '≤ 250 (≥ 20x)' if not suffix else '',
+                         ok(None if math.isnan(us) else us <= 250.0) if not suffix else ''))
+    rows.append(('ratio in-process graph / core (best executor, graph alone)',
+                 f(bench['ratio']), '≤ 3',
                  ok(None if math.isnan(bench['ratio']) else bench['ratio'] <= 3.0)))
-    if multi:
-        rows.append(('multi-process lockstep graph: µs/step (x real time)',
-                     f'{multi["us_per_step"]:.0f} ({multi["rtf"]:.2f}x, {multi["steps"]} steps)',
-                     '≥ 3x', ok(multi['rtf'] >= 3.0)))
-    else:
-        rows.append(('multi-process lockstep graph', 'n/a', '≥ 3x', ''))
+    for data, what, target in ((multi, 'graph alone', '≥ 3x'),
+                               (multi_rec, 'with the recorder', '')):
+        label = f'multi-process lockstep graph, {what}: µs/step (x real time)'
+        if data:
+            rows.append((label, f'{data["us_per_step"]:.0f} ({data["rtf"]:.2f}x, '
+                         f'{data["steps"]} steps)', target,
+                         ok(data['rtf'] >= 3.0) if target else ''))
+        else:
+            rows.append((label, 'n/a', target, ''))
+    if floor:
+        rows.append((f'machine floor: bare {floor["rate"]:.0f} Hz loop ({floor["policy"]}), '
+                     'wake-up lateness p50 / p99 / max, ms',
+                     f'{floor["late_p50_ms"]:.3f} / {floor["late_p99_ms"]:.3f} / '
+                     f'{floor["late_max_ms"]:.1f}; {floor["late_over_1ms"]} of '
+                     f'{floor["cycles"]} > 1 ms, {floor["late_over_period"]} > 1 period; '
+                     f'steal {floor["steal_s"]:.2f} s', '', ''))
     if rt:
+        rows.append(('real-time 200 Hz: scheduling', rt.get('sched', 'SCHED_OTHER')
+                     + (f'; CPU steal during the run {rt["steal_s"]:.2f} s'
+                        if not math.isnan(rt.get('steal_s', math.nan)) else ''), '', ''))
         rows.append(('real-time 200 Hz, period p50 / p99 / max, ms (probe receive times)',
                      f'{rt["period_p50_ms"]:.3f} / {rt["period_p99_ms"]:.3f} / '
                      f'{rt["period_max_ms"]:.3f} ({rt["messages"]} cycles)', '', ''))
@@ -128,6 +159,9 @@ def figures(directory):
         rows.append(('real-time: missed commands / late cycles (plant counters)',
                      f'{rt["missed_commands"]} / {rt["late_cycles"]}', '0 missed',
                      ok(rt['missed_commands'] == 0)))
+        if 'bag_joint_commands' in rt:
+            rows.append(('real-time: recorded /joint_states, /controller/joint_command',
+                         f'{rt["bag_joint_states"]}, {rt["bag_joint_commands"]}', '', ''))
     else:
         rows.append(('real-time 200 Hz', 'n/a', '', ''))
     if rec:

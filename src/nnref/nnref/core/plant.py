@@ -8,7 +8,14 @@ import numpy as np
 from nnref.core.friction import JointFriction
 from nnref.core.model import TwoLinkArm, TwoLinkParameters
 from nnref.core.signals import Measurement
-from nnref.core.wall import Wall
+from nnref.core.wall import PROFILES, Wall
+
+try:
+    from nnref.core import _rk4
+except ImportError:  # a source tree that was never built (colcon build compiles _rk4.c)
+    _rk4 = None
+
+KERNELS = ('auto', 'c', 'python')
 
 
 @dataclass(frozen=True)
@@ -55,10 +62,20 @@ class Plant:
     tau_e of eq. (1) is the joint torque of the contact force, J(q)^T F_e, and the joint
     friction tau_f(qd). Time advances in control periods: ``step(tau)`` holds tau for one period
     and integrates it with ``substeps`` classical Runge-Kutta (RK4) steps.
+
+    kernel: 'python' integrates with ``_dynamics`` below (the reference); 'c' with the compiled
+    twin ``nnref.core._rk4`` (``_rk4.c``: the same operations in the same order, bit for bit
+    the same result, about 10x faster); 'auto' (default) picks 'c' when it is built.
     """
 
-    def __init__(self, config=PlantConfig()):
+    def __init__(self, config=PlantConfig(), kernel='auto'):
         """Place the arm at rest at ``config.initial_position``."""
+        if kernel not in KERNELS:
+            raise ValueError(f'kernel must be one of {KERNELS}, got {kernel!r}')
+        if kernel == 'c' and _rk4 is None:
+            raise RuntimeError('the compiled plant kernel nnref.core._rk4 is not built '
+                               '(run scripts/setup.sh, which colcon-builds it)')
+        self.kernel = 'python' if kernel == 'python' or _rk4 is None else 'c'
         self.config = config
         self.arm = TwoLinkArm(config.arm)
         self.friction = config.friction
@@ -66,6 +83,8 @@ class Plant:
         self._h = config.period / config.substeps
         self._substeps = int(config.substeps)
         self._accelerations = _dynamics(self.arm, self.friction, self.wall)
+        self._constants = kernel_constants(self.arm, self.friction, self.wall, self._h,
+                                           self._substeps)
         self._rng = np.random.default_rng(config.seed)
         self.reset()
 
@@ -99,6 +118,14 @@ class Plant:
         tau1, tau2 = float(tau[0]), float(tau[1])
         if not (math.isfinite(tau1) and math.isfinite(tau2)):
             raise ValueError(f'non-finite joint torque {tau!r}')
+        if self.kernel == 'c':
+            self.state = _rk4.step(self.state, tau1, tau2, self._constants)
+        else:
+            self.state = self._rk4_python(tau1, tau2)
+        self.applied_torque = (tau1, tau2)
+        self.step_index += 1
+
+    def _rk4_python(self, tau1, tau2):
         h = self._h
         half = 0.5 * h
         h6 = h / 6.0
@@ -117,9 +144,7 @@ class Plant:
             q2 = q2 + h6 * (w2 + 2.0 * v2 + 2.0 * u2 + z2)
             w1 = w1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
             w2 = w2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-        self.state = (q1, q2, w1, w2)
-        self.applied_torque = (tau1, tau2)
-        self.step_index += 1
+        return (q1, q2, w1, w2)
 
     def true_contact_force(self):
         """Return the noise-free contact force (F_x, F_y) at the current state [N]."""
@@ -143,6 +168,16 @@ class Plant:
         x, y = self.arm._kinematics(q1, q2)[:2]
         return (self.arm.kinetic_energy((q1, q2), (qd1, qd2))
                 + self.arm.potential_energy((q1, q2)) + self.wall.potential_energy(x, y))
+
+
+def kernel_constants(arm, friction, wall, h, substeps):
+    """Return the constants tuple of ``_rk4.step`` (its order: the enum in ``_rk4.c``)."""
+    (b1, b2), (c1, c2) = friction.viscous, friction.coulomb
+    values = (arm._a1, arm._a2, arm._a3, arm._g1, arm._g2, arm.l1, arm.l2,
+              b1, b2, c1, c2, friction.velocity_scale,
+              PROFILES.index(wall.profile), wall.position, wall.stiffness, wall.slope,
+              wall.amplitude, wall.wavelength, h, substeps)
+    return tuple(float(v) for v in values)
 
 
 def _dynamics(arm, friction, wall):

@@ -55,15 +55,16 @@ class SimulationResult:
 class ClosedLoop:
     """The objects of one scenario wired in the lockstep order above."""
 
-    def __init__(self, scenario, reference_fault=None):
+    def __init__(self, scenario, reference_fault=None, plant_kernel='auto'):
         """Instantiate plant, task, controller and (optional) compensator of ``scenario``.
 
         reference_fault: optional fault injection ``f(k, reference)`` returning what reaches
         the controller at step k: a ReferencePoint, None (nothing arrives) or a
         (frame_id, ReferencePoint) pair.
+        plant_kernel: the plant's integrator, 'auto', 'c' or 'python' (see ``Plant``).
         """
         self.scenario = scenario
-        self.plant = Plant(scenario.plant)
+        self.plant = Plant(scenario.plant, kernel=plant_kernel)
         self.task = TaskTrajectory(scenario.task)
         self.controller = ImpedanceController(scenario.controller)
         self.supervisor = ControllerSupervisor(scenario.controller, self.controller)
@@ -94,9 +95,9 @@ class ClosedLoop:
         return m, desired, used if used is not None else ReferencePoint(0.0, 0.0), f_d, tau
 
 
-def simulate(scenario, duration=5.0):
+def simulate(scenario, duration=5.0, plant_kernel='auto'):
     """Run ``scenario`` for ``duration`` seconds of sim time and return a SimulationResult."""
-    loop = ClosedLoop(scenario)
+    loop = ClosedLoop(scenario, plant_kernel=plant_kernel)
     n = int(round(duration / scenario.plant.period))
     rows = []
     for _ in range(n):

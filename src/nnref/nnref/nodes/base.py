@@ -40,6 +40,9 @@ class NnrefNode(Node):
         self.lockstep = values['timing'] == 'lockstep'
         self.steps = StepClock(values['period'])
         self.create_timer(1.0, self.publish_diagnostics, clock=self.wall_clock)
+        # Also warms the logger up: rclpy's first log call looks its caller up through every
+        # loaded module's path (measured 7-17 ms), which must not happen in the first cycles.
+        self.get_logger().info(f"{values['timing']} timing, period {values['period']} s")
         return values, config
 
     def watch_sensors(self, timeout, fault, consequence, level):

@@ -80,12 +80,14 @@ class GraphRun:
 
 
 def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='events',
-              compensator=None, overrides=None, timeout=120.0, domain_id=None):
+              compensator=None, overrides=None, timeout=120.0, domain_id=None, record=True):
     """Run the graph of ``scenario`` in-process for ``duration`` sim seconds.
 
     compensator: None = run it when the scenario has one (compensated); True/False forces it.
-    overrides: {node: {param: value}} applied after the files. Returns a GraphRun; raises
-    TimeoutError if the run does not finish within ``timeout`` wall seconds.
+    overrides: {node: {param: value}} applied after the files. record: False runs the graph
+    without the probe (for timing the nodes alone); the GraphRun's result is then None.
+    Returns a GraphRun; raises TimeoutError if the run does not finish within ``timeout`` wall
+    seconds.
     """
     files = param_files if param_files is not None else scenario_param_files(scenario)
     merged = load_param_files(files)
@@ -94,7 +96,8 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
     if duration is not None:
         extra.setdefault('plant', {}).setdefault('duration', float(duration))
     extra.setdefault('plant', {})
-    extra['plant'].setdefault('lockstep.wait_for_subscribers', 4 if use_compensator else 3)
+    extra['plant'].setdefault('lockstep.wait_for_subscribers',
+                              2 + int(use_compensator) + int(record))
     context = Context()
     # No rclpy signal handlers: they would not stop this loop; Ctrl-C raises
     # KeyboardInterrupt in the caller's thread as usual (and main() maps SIGTERM to it).
@@ -114,8 +117,9 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
         controller = make(ControllerNode, 'controller')
         if use_compensator:
             make(CompensatorNode, 'compensator')
-        probe = Probe(plant.config.period, context=context)
-        nodes.append(probe)
+        probe = Probe(plant.config.period, context=context) if record else None
+        if record:
+            nodes.append(probe)
         ex = EXECUTORS[executor](context=context)
         for node in nodes:
             ex.add_node(node)
@@ -131,10 +135,11 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
         # Let the probe take the last messages of the final step.
         deadline = time.perf_counter() + 1.0
         n = plant.total_steps
-        while time.perf_counter() < deadline and not _complete(probe, n - 1, use_compensator):
+        while (record and time.perf_counter() < deadline
+               and not _complete(probe, n - 1, use_compensator)):
             ex.spin_once(timeout_sec=0.01)
         threshold = controller.config.contact_threshold
-        result = _series(probe, plant, n, use_compensator, threshold)
+        result = _series(probe, plant, n, use_compensator, threshold) if record else None
         ex.shutdown()
         counters = {node.get_name(): dict(node.counters) for node in nodes
                     if hasattr(node, 'counters')}

@@ -2,6 +2,7 @@
 
 import argparse
 import faulthandler
+import gc
 import signal
 import sys
 
@@ -62,6 +63,11 @@ def run_node(node_class, args=None, description='', until_done=False):
         node = node_class()
         executor = EventsExecutor()
         executor.add_node(node)
+        # Everything allocated so far (modules, message classes, the node) lives until exit:
+        # freeze it, so that a full collection while running scans only new objects (measured:
+        # 10-30 ms gen-2 pauses per node otherwise, each one a missed 5 ms real-time cycle).
+        gc.collect()
+        gc.freeze()
         # EventsExecutor.spin() and spin_until_future_complete() do not return when SIGINT or
         # SIGTERM shuts the context down (rclpy Jazzy); a bounded spin_once loop does.
         context = node.context

@@ -36,7 +36,9 @@ class PlantNode(NnrefNode):
     Lockstep: step k is published, the plant waits for the command stamped t_k, integrates
     and publishes step k + 1. A step without a command for ``lockstep.resend_timeout`` wall
     seconds is published again (same stamp; the other nodes answer duplicates idempotently).
-    Realtime: a 200 Hz wall timer integrates the latest command, whatever arrived.
+    Realtime: a 200 Hz wall timer integrates the latest command, whatever arrived. The clock
+    starts with a handshake: step 0 is published (again every ``lockstep.resend_timeout``)
+    until its command arrives, so the first integrated cycle already has a closed loop.
     """
 
     def __init__(self, **kwargs):
@@ -159,18 +161,26 @@ class PlantNode(NnrefNode):
             return
         if not self._started:
             self._started = self._ready()
-            if not self._started:
+            if self._started:
+                self.get_logger().info('handshake: step 0 published, waiting for its command')
+                self._publish_step()
+            return
+        now = self.wall_now()
+        if self._last_tick is None:
+            if self._command_step != 0:  # handshake: the loop has not answered step 0 yet
+                if now - self._published_at > self._resend_timeout:
+                    self.count('steps_resent')
+                    self._publish_step()
                 return
             self.get_logger().info(f'starting: {self.total_steps} steps at '
                                    f'{1.0 / self.config.period:.0f} Hz wall clock')
-        now = self.wall_now()
-        if self._last_tick is not None:
+        else:
             error = abs(now - self._last_tick - self._tick_period)
             if error > 1e-3:
                 self.count('late_cycles')
             if self._command_step != self.plant.step_index:
                 self.count('missed_commands')
-            self.plant.step(self._command)
+        self.plant.step(self._command)
         self._last_tick = now
         if self._finished():
             self._finish()

@@ -1,0 +1,77 @@
+"""The compiled plant kernel (_rk4.c) against its Python reference: bit for bit equal."""
+
+from dataclasses import replace
+import random
+
+import pytest
+
+from nnref.core import plant as plant_module
+from nnref.core.friction import JointFriction
+from nnref.core.model import TwoLinkParameters
+from nnref.core.plant import Plant, PlantConfig
+from nnref.core.scenarios import scenario
+from nnref.core.simulation import ClosedLoop
+from nnref.core.wall import Wall
+
+WALLS = {
+    'flat': Wall(),
+    'sloped': Wall(profile='sloped', slope=0.3),
+    'sloped-0': Wall(profile='sloped', slope=0.0),
+    'sinusoidal': Wall(profile='sinusoidal', amplitude=0.01, wavelength=0.1),
+}
+
+
+def test_the_installed_package_has_the_compiled_kernel():
+    """The build compiles _rk4.c; a silent fallback to Python would only be slower."""
+    assert plant_module._rk4 is not None
+    assert Plant().kernel == 'c'
+    assert Plant(kernel='python').kernel == 'python'
+
+
+def test_unknown_kernel_is_refused():
+    """A misspelt kernel name is an error, not a fallback."""
+    with pytest.raises(ValueError, match='kernel must be one of'):
+        Plant(kernel='fortran')
+
+
+@pytest.mark.parametrize('wall', list(WALLS.values()), ids=list(WALLS))
+@pytest.mark.parametrize('substeps', [1, 10, 37])
+def test_random_torques_give_identical_states(wall, substeps):
+    """Random torques (arm thrown into the wall and away): every state equal, bit for bit."""
+    config = PlantConfig(wall=wall, substeps=substeps, arm=TwoLinkParameters(gravity=9.81),
+                         friction=JointFriction(viscous=(0.7, 0.4), coulomb=(1.5, 0.8)))
+    c, py = Plant(config, kernel='c'), Plant(config, kernel='python')
+    rng = random.Random(substeps)
+    in_contact = 0
+    for _ in range(1500):
+        tau = (rng.uniform(-40.0, 40.0), rng.uniform(-40.0, 40.0))
+        c.step(tau)
+        py.step(tau)
+        assert c.state == py.state
+        in_contact += c.true_contact_force()[0] > 0.0
+    assert in_contact > 10  # the contact branch of the kernel was exercised
+
+
+@pytest.mark.parametrize('name', ['nominal', 'uncertain', 'compensated'])
+@pytest.mark.parametrize('wall', ['flat', 'sinusoidal'])
+def test_closed_loop_is_identical_with_either_kernel(name, wall):
+    """The whole closed loop (controller, compensator) runs the same 2 s with either kernel."""
+    sc = scenario(name)
+    sc = replace(sc, plant=replace(sc.plant, wall=WALLS[wall]))
+    loops = [ClosedLoop(sc, plant_kernel=k) for k in ('c', 'python')]
+    for _ in range(400):
+        taus = [loop.step()[4] for loop in loops]
+        assert taus[0] == taus[1]
+        assert loops[0].plant.state == loops[1].plant.state
+    assert loops[0].controller.in_contact
+
+
+def test_kernel_rejects_malformed_arguments():
+    """The kernel checks its arguments instead of reading garbage."""
+    p = Plant()
+    with pytest.raises(TypeError, match='state must be a tuple of 4'):
+        plant_module._rk4.step((0.0, 0.0), 0.0, 0.0, p._constants)
+    with pytest.raises(TypeError, match='constants must be a tuple'):
+        plant_module._rk4.step(p.state, 0.0, 0.0, p._constants[:-1])
+    with pytest.raises(TypeError):
+        plant_module._rk4.step(p.state, 'x', 0.0, p._constants)
