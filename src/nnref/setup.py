@@ -16,11 +16,11 @@ EXECUTABLES = {
     'analyze': 'nnref.analysis.cli:main',
 }
 
-# The plant's compiled RK4 kernel: bit for bit the Python reference (see nnref/core/_rk4.c for
-# why these flags).
-RK4 = Extension('nnref.core._rk4', ['nnref/core/_rk4.c'],
-                extra_compile_args=['-O2', '-ffp-contract=off', '-fno-fast-math',
-                                    '-fno-builtin-sin', '-fno-builtin-cos'])
+# Compiled twins of the plant's RK4 step and of the network's forward/update: bit for bit their
+# Python references (see nnref/core/_rk4.c for why these flags).
+FLAGS = ['-O2', '-ffp-contract=off', '-fno-fast-math', '-fno-builtin-sin', '-fno-builtin-cos']
+KERNELS = [Extension('nnref.core._rk4', ['nnref/core/_rk4.c'], extra_compile_args=FLAGS),
+           Extension('nnref.core._network', ['nnref/core/_network.c'], extra_compile_args=FLAGS)]
 
 setup(
     name=package_name,
@@ -33,7 +33,7 @@ setup(
         ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
     ],
     install_requires=['setuptools'],
-    ext_modules=[RK4],
+    ext_modules=KERNELS,
     zip_safe=False,
     maintainer='nnref maintainers',
     maintainer_email='maintainers@nnref.dev',

@@ -7,7 +7,8 @@ times
   with forward + update, supervisor and controller), µs per 5 ms control step, with the plant's
   compiled kernel (the default) and with its Python reference kernel;
 - network: forward + update of the compensator network, replaying the (u, v) sequence that the
-  compensated closed loop feeds it, scalar (``NeuralNetwork``) and numpy (``NumpyNetwork``);
+  compensated closed loop feeds it: compiled kernel (``NeuralNetwork``, kernel 'c'), scalar
+  Python (kernel 'python') and numpy (``NumpyNetwork``);
 - plant: one control step (10 RK4 sub-steps): compiled kernel (``Plant``, kernel 'c'), scalar
   Python (kernel 'python') and numpy (``numpy_plant``).
 
@@ -115,18 +116,21 @@ def replay(net, calls):
 
 
 def time_network(duration=5.0, repeats=5):
-    """Return {'scalar': [...], 'numpy': [...]} µs per forward + update, and the deviation."""
+    """Return {'c', 'python', 'numpy': [...]} µs per forward + update, and the deviations."""
     calls, config = network_trace(duration)
     pairs = sum(1 for kind, _ in calls if kind == 'f')
-    result = {'scalar': [], 'numpy': []}
-    for _ in range(repeats):  # interleaved, so that both see the same machine load
-        for name, cls in (('scalar', NeuralNetwork), ('numpy', NumpyNetwork)):
-            seconds, _ = replay(cls(config), calls)
+    makers = {'c': lambda: NeuralNetwork(config, kernel='c'),
+              'python': lambda: NeuralNetwork(config, kernel='python'),
+              'numpy': lambda: NumpyNetwork(config)}
+    result = {name: [] for name in makers}
+    for _ in range(repeats):  # interleaved, so that all see the same machine load
+        for name, make in makers.items():
+            seconds, _ = replay(make(), calls)
             result[name].append(seconds / pairs * 1e6)
-    scalar, vector = NeuralNetwork(config), NumpyNetwork(config)
-    _, a = replay(scalar, calls)
-    _, b = replay(vector, calls)
-    result['numpy_max_deviation'] = float(np.max(np.abs(np.array(a) - b)))
+    outputs = {name: replay(make(), calls)[1] for name, make in makers.items()}
+    result['numpy_max_deviation'] = float(np.max(np.abs(np.array(outputs['python'])
+                                                        - outputs['numpy'])))
+    result['c_equals_python'] = outputs['c'] == outputs['python']
     return result
 
 
@@ -194,7 +198,8 @@ def run(duration=5.0, repeats=5, plant_steps=500):
     return {
         'duration': duration, 'repeats': repeats,
         'core_us': summary(core['c']), 'core_python_plant_us': summary(core['python']),
-        'nn_us': summary(network['scalar']), 'nn_numpy_us': summary(network['numpy']),
+        'nn_us': summary(network['c']), 'nn_python_us': summary(network['python']),
+        'nn_numpy_us': summary(network['numpy']), 'nn_c_equals_python': network['c_equals_python'],
         'nn_numpy_max_deviation': network['numpy_max_deviation'],
         'plant_us': summary(plant['c']), 'plant_python_us': summary(plant['python']),
         'plant_numpy_us': summary(plant['numpy']),

@@ -103,20 +103,25 @@ def figures(directory):
         s = data[key]
         return f' ({s["min"]:.1f}-{s["max"]:.1f}, n={s["n"]})'
 
-    identical = core.get('plant_c_equals_python') if core else None
-    rows = [('core closed loop, µs/step (compensated; compiled plant kernel)',
+    def same(data, key):
+        if not data or key not in data:
+            return ''
+        return ' (bit for bit the Python kernel: ' + ('yes' if data[key] else '**NO**') + ')'
+
+    rows = [('core closed loop, µs/step (compensated; compiled kernels)',
              f(core_us) + spread(core, 'core_us'), '≤ 50',
              ok(None if math.isnan(core_us) else core_us <= 50.0)),
-            ('core closed loop, µs/step (Python plant kernel)',
+            ('core closed loop, µs/step (Python plant kernel, compiled network)',
              f(_median(core, 'core_python_plant_us')), '', ''),
-            ('network forward+update, µs (scalar)', f(nn_us, '%.2f') + spread(core, 'nn_us'),
+            ('network forward+update, µs: compiled kernel (_network.c)',
+             f(nn_us, '%.2f') + spread(core, 'nn_us') + same(core, 'nn_c_equals_python'),
              '≤ 10', ok(None if math.isnan(nn_us) else nn_us <= 10.0)),
-            ('network forward+update, µs (numpy)', f(_median(core, 'nn_numpy_us'), '%.2f'),
+            ('network forward+update, µs: scalar Python kernel',
+             f(_median(core, 'nn_python_us'), '%.2f'), '', ''),
+            ('network forward+update, µs: numpy', f(_median(core, 'nn_numpy_us'), '%.2f'),
              '', ''),
             ('plant step (10 RK4 sub-steps), µs: compiled kernel (_rk4.c)',
-             f(_median(core, 'plant_us'), '%.2f')
-             + ('' if identical is None else
-                ' (bit for bit the Python kernel: ' + ('yes' if identical else 'NO') + ')'),
+             f(_median(core, 'plant_us'), '%.2f') + same(core, 'plant_c_equals_python'),
              '', ''),
             ('plant step, µs: scalar Python kernel', f(_median(core, 'plant_python_us')), '', ''),
             ('plant step, µs: numpy vectors + 2x2 solve',

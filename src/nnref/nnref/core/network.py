@@ -5,6 +5,13 @@ import math
 from operator import mul
 import random
 
+try:
+    from nnref.core import _network
+except ImportError:  # a source tree that was never built (colcon build compiles _network.c)
+    _network = None
+
+KERNELS = ('auto', 'c', 'python')
+
 
 def bipolar_sigmoid(x):
     """Return f(x) = (1 - exp(-x)) / (1 + exp(-x)) (eq. 26), which equals tanh(x / 2)."""
@@ -51,10 +58,21 @@ class NeuralNetwork:
     Weights are plain nested lists: W1 is hidden x (inputs + 1), W2 outputs x (hidden + 1),
     the last column multiplying the bias input 1. Small fixed sizes make scalar Python
     faster than numpy here (see docs/benchmarks.md).
+
+    kernel: 'python' runs ``forward``/``update`` as written below (the reference); 'c' runs
+    their compiled twin ``nnref.core._network`` (``_network.c``: the same operations in the
+    same order on the same lists, bit for bit the same weights and outputs); 'auto' (default)
+    picks 'c' when it is built.
     """
 
-    def __init__(self, config=NetworkConfig()):
+    def __init__(self, config=NetworkConfig(), kernel='auto'):
         """Draw small seeded random initial weights."""
+        if kernel not in KERNELS:
+            raise ValueError(f'kernel must be one of {KERNELS}, got {kernel!r}')
+        if kernel == 'c' and _network is None:
+            raise RuntimeError('the compiled network kernel nnref.core._network is not built '
+                               '(run scripts/setup.sh, which colcon-builds it)')
+        self.kernel = 'python' if kernel == 'python' or _network is None else 'c'
         self.config = config
         rng = random.Random(config.seed)
         s = config.init_scale
@@ -69,6 +87,9 @@ class NeuralNetwork:
 
     def forward(self, u):
         """Return phi for input vector u and remember the activations for ``update``."""
+        if self.kernel == 'c':
+            phi, self._input, self._hidden = _network.forward(self.w1, self.w2, u)
+            return phi
         ub = list(u)
         ub.append(1.0)
         tanh = math.tanh
@@ -92,6 +113,9 @@ class NeuralNetwork:
         ub, hb = self._input, self._hidden
         alpha = self.config.momentum
         ev = [eta * vj for eta, vj in zip(self.config.learning_rates, v)]
+        if self.kernel == 'c':
+            _network.update(self.w1, self.w2, self.dw1, self.dw2, ub, hb, ev, alpha)
+            return
         # Back-propagated signal at each hidden unit, with the pre-update output weights:
         # column i of W2 dotted with ev (the bias column, last, is not back-propagated).
         delta = [0.5 * (1.0 - h * h) * sum(map(mul, ev, column))
