@@ -1,9 +1,13 @@
 """Smoke test of the benchmark code: tiny sizes, well-formed output, no timing assertions."""
 
 import json
+import os
 
-from nnref.bench import core_bench, process_bench, report
+import numpy as np
+
+from nnref.bench import core_bench, machine, messaging_floor, process_bench, report
 from nnref.core.network import NetworkConfig, NeuralNetwork
+from nnref.nodes.graph import run_graph
 
 
 def test_numpy_network_matches_the_scalar_network():
@@ -55,3 +59,27 @@ def test_bench_line_pattern():
                               'multiproc_rtf': 4.0, 'rt_missed': 0, 'rt_p99_ms': 0.5})
     assert line == ('BENCH core_us=1.000 nn_us=2.000 inproc_us=3.000 ratio=3.000 '
                     'multiproc_rtf=4.000 rt_missed=0 rt_p99_ms=0.500')
+
+
+def test_messaging_floor_runs_its_steps():
+    """The no-op graph of the messaging floor completes its lockstep steps."""
+    assert messaging_floor.run_floor(20, timeout=30.0) > 0.0
+
+
+def test_graph_without_probe_still_runs_every_step():
+    """record=False times the nodes alone: no series, but every step commanded."""
+    run = run_graph('compensated', 0.05, record=False, timeout=30.0)
+    assert run.result is None and run.steps == 10
+    assert run.counters['controller']['commands'] == 10
+    assert run.counters['compensator']['references'] == 10
+
+
+def test_machine_floor_statistics(tmp_path):
+    """Lateness statistics and the steal field of /proc/stat, on synthetic input."""
+    stats = machine.floor_stats(np.array([0.0001, 0.002, 0.006]), 0.005)
+    assert stats['late_over_1ms'] == 2 and stats['late_over_period'] == 1
+    assert stats['late_max_ms'] == 6.0
+    stat = tmp_path / 'stat'
+    stat.write_text('cpu  1 2 3 4 5 6 7 300 0 0\ncpu0 1 2 3 4 5 6 7 150 0 0\n')
+    assert machine.steal_seconds(str(stat)) == 300 / os.sysconf('SC_CLK_TCK')
+    assert len(machine.run_floor(0.02, 200.0)) == 4

@@ -5,12 +5,15 @@
 SingleThreadedExecutor and EventsExecutor, interleaved, each with and without the probe that
 records what crosses the topics (``record=False``: plant, trajectory, compensator and controller
 alone). The time is ``GraphRun.wall_time``: from the first spin to the plant's last step.
+Interleaved with them: the messaging floor (``nnref.bench.messaging_floor``), the same topics
+exchanged by nodes that compute nothing, on EventsExecutor.
 """
 
 import argparse
 import sys
 
 from nnref.bench.core_bench import emit_json, summary
+from nnref.bench.messaging_floor import run_floor
 from nnref.nodes.graph import run_graph
 
 PERIOD = 0.005
@@ -20,7 +23,8 @@ EXECUTORS = ('single', 'events')
 def time_graph(duration=5.0, repeats=3, executors=EXECUTORS):
     """Return {key: [µs per step, ...]} for the compensated graph in lockstep.
 
-    Keys: '<executor>' (graph alone) and '<executor>_probe' (with the recording probe).
+    Keys: '<executor>' (graph alone), '<executor>_probe' (with the recording probe) and
+    'floor' (the messaging floor, EventsExecutor).
     """
     out = {}
     for _ in range(repeats):
@@ -30,6 +34,9 @@ def time_graph(duration=5.0, repeats=3, executors=EXECUTORS):
                                 timeout=60.0 + 20 * duration)
                 key = name + ('_probe' if record else '')
                 out.setdefault(key, []).append(run.wall_time / run.steps * 1e6)
+        steps = int(round(duration / PERIOD))
+        out.setdefault('floor', []).append(run_floor(steps, timeout=60.0 + 20 * duration)
+                                           / steps * 1e6)
     return out
 
 

@@ -133,6 +133,13 @@ def figures(directory):
             rows.append((f'in-process lockstep graph, {name}, {what}: µs/step (x real time)',
                          f'{f(us, "%.0f")} ({f(rtf)}x)', '≤ 250 (≥ 20x)' if not suffix else '',
                          ok(None if math.isnan(us) else us <= 250.0) if not suffix else ''))
+    floor_us = _median(graph, 'floor_us')
+    floor_rtf = PERIOD_US / floor_us if floor_us > 0 else math.nan
+    rows.append(('messaging floor: the same topics and QoS, nodes that compute nothing '
+                 '(EventsExecutor): µs/step (x real time)',
+                 f'{f(floor_us, "%.0f")} ({f(floor_rtf)}x)'
+                 + (f'; graph alone / floor {inproc_us / floor_us:.2f}' if floor_us > 0 else ''),
+                 '', ''))
     rows.append(('ratio in-process graph / core (best executor, graph alone)',
                  f(bench['ratio']), '≤ 3',
                  ok(None if math.isnan(bench['ratio']) else bench['ratio'] <= 3.0)))

@@ -1,0 +1,122 @@
+"""The messaging floor of the lockstep graph: the same topics, with nodes that compute nothing.
+
+Four nodes with the names, message types, QoS, subscriptions and sim-time (/clock) subscriptions
+of plant, trajectory, compensator and controller exchange the messages of one lockstep step,
+in the same order, but every callback only counts and re-publishes a message built once. What a
+step costs here is what rclpy and the middleware cost for the graph's interface on this machine:
+the in-process graph cannot be faster than this, whatever its nodes compute.
+"""
+
+import time
+
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+import rclpy
+from rclpy.context import Context
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from nnref.core.signals import ReferencePoint
+from nnref.nodes.interface import (
+    CLOCK,
+    CORRECTION,
+    DESIRED_TRAJECTORY,
+    JOINT_COMMAND,
+    joint_command_msg,
+    joint_state_msg,
+    JOINT_STATES,
+    REFERENCE_TRAJECTORY,
+    STEP_QOS,
+    StepClock,
+    TARGET_WRENCH,
+    target_wrench_msg,
+    trajectory_msg,
+    WRENCH,
+    wrench_msg,
+)
+
+PERIOD = 0.005
+
+
+class _Relay(Node):
+    """Publishes ``outputs`` once ``len(inputs)`` messages of one step have arrived."""
+
+    def __init__(self, name, inputs, outputs, context):
+        super().__init__(name, context=context,
+                         parameter_overrides=[Parameter('use_sim_time', value=True)])
+        self._outputs = [(self.create_publisher(type(msg), topic, STEP_QOS), msg)
+                         for topic, msg in outputs]
+        self._needed, self._seen = len(inputs), 0
+        for topic, kind in inputs:
+            self.create_subscription(kind, topic, self._on_input, STEP_QOS)
+
+    def _on_input(self, _msg):
+        self._seen += 1
+        if self._seen == self._needed:
+            self._seen = 0
+            self.fire()
+
+    def fire(self):
+        """Publish every output message."""
+        for publisher, msg in self._outputs:
+            publisher.publish(msg)
+
+
+def run_floor(steps=1000, timeout=60.0):
+    """Return the wall time [s] of ``steps`` lockstep steps through the no-op graph."""
+    stamp = StepClock(PERIOD).stamp(1)
+    point = ReferencePoint(0.5, 0.0)
+    clock = ClockMsg()
+    clock.clock = stamp
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    nodes = []
+    try:
+        plant = _Relay('plant', [(JOINT_COMMAND, JointState)],
+                       [(CLOCK, clock), (JOINT_STATES, joint_state_msg(stamp, (0.1, 0.2),
+                                                                       (0.0, 0.0), (0.0, 0.0))),
+                        (WRENCH, wrench_msg(stamp, (20.0, 0.0)))], context)
+        nodes = [plant,
+                 _Relay('trajectory', [(JOINT_STATES, JointState)],
+                        [(TARGET_WRENCH, target_wrench_msg(stamp, 20.0)),
+                         (DESIRED_TRAJECTORY, trajectory_msg(stamp, point))], context),
+                 _Relay('compensator', [(JOINT_STATES, JointState), (WRENCH, WrenchStamped),
+                                        (DESIRED_TRAJECTORY, MultiDOFJointTrajectory),
+                                        (TARGET_WRENCH, WrenchStamped)],
+                        [(CORRECTION, Vector3Stamped()),
+                         (REFERENCE_TRAJECTORY, trajectory_msg(stamp, point))], context),
+                 _Relay('controller', [(JOINT_STATES, JointState), (WRENCH, WrenchStamped),
+                                       (REFERENCE_TRAJECTORY, MultiDOFJointTrajectory),
+                                       (TARGET_WRENCH, WrenchStamped)],
+                        [(JOINT_COMMAND, joint_command_msg(stamp, (0.0, 0.0)))], context)]
+        executor = EventsExecutor(context=context)
+        for node in nodes:
+            executor.add_node(node)
+        done = [0]
+        fire = plant.fire
+
+        def count_and_fire():
+            done[0] += 1
+            if done[0] < steps:
+                fire()
+        plant.fire = count_and_fire
+        deadline = time.perf_counter() + timeout
+        while plant.count_subscribers(JOINT_STATES) < 3 and time.perf_counter() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        start = time.perf_counter()
+        fire()
+        while done[0] < steps and time.perf_counter() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        wall = time.perf_counter() - start
+        if done[0] < steps:
+            raise TimeoutError(f'messaging floor: {done[0]} of {steps} steps in {timeout} s')
+        executor.shutdown()
+        return wall
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
