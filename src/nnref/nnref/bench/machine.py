@@ -49,10 +49,13 @@ def run_floor(duration, rate):
 def floor_stats(late, period):
     """Return lateness statistics [ms] and the cycles a 1 ms / one-period budget misses."""
     ms = late * 1e3
+    over = ms > 1.0
     return {'cycles': int(ms.size), 'late_p50_ms': float(np.percentile(ms, 50)),
             'late_p99_ms': float(np.percentile(ms, 99)), 'late_max_ms': float(ms.max()),
-            'late_over_1ms': int(np.sum(ms > 1.0)),
-            'late_over_period': int(np.sum(ms > period * 1e3))}
+            'late_over_1ms': int(np.sum(over)),
+            'late_over_period': int(np.sum(ms > period * 1e3)),
+            # A stall makes a run of late cycles (the loop catches up): count the runs.
+            'stalls_over_1ms': int(np.sum(over[1:] & ~over[:-1]) + (1 if over[0] else 0))}
 
 
 def main(args=None):

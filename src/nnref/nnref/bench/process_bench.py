@@ -129,6 +129,7 @@ def main(args=None):
         data['plant_counters'] = counters
         data['late_cycles'] = int(counters.get('late_cycles', 0))
         data['missed_commands'] = int(counters.get('missed_commands', 0))
+        data['missed_commands_on_time'] = int(counters.get('missed_commands_on_time', 0))
         data['bag_joint_states'] = len(bag.messages.get('/joint_states', []))
         data['bag_joint_commands'] = len(bag.messages.get('/controller/joint_command', []))
         _write(ns.output, data)

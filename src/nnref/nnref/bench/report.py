@@ -157,8 +157,9 @@ def figures(directory):
                      'wake-up lateness p50 / p99 / max, ms',
                      f'{floor["late_p50_ms"]:.3f} / {floor["late_p99_ms"]:.3f} / '
                      f'{floor["late_max_ms"]:.1f}; {floor["late_over_1ms"]} of '
-                     f'{floor["cycles"]} > 1 ms, {floor["late_over_period"]} > 1 period; '
-                     f'steal {floor["steal_s"]:.2f} s', '', ''))
+                     f'{floor["cycles"]} > 1 ms ({floor.get("stalls_over_1ms", "?")} stalls), '
+                     f'{floor["late_over_period"]} > 1 period; steal {floor["steal_s"]:.2f} s',
+                     '', ''))
     if rt:
         rows.append(('real-time 200 Hz: scheduling', rt.get('sched', 'SCHED_OTHER')
                      + (f'; CPU steal during the run {rt["steal_s"]:.2f} s'
@@ -171,6 +172,10 @@ def figures(directory):
         rows.append(('real-time: missed commands / late cycles (plant counters)',
                      f'{rt["missed_commands"]} / {rt["late_cycles"]}', '0 missed',
                      ok(rt['missed_commands'] == 0)))
+        if 'missed_commands_on_time' in rt:
+            rows.append(('real-time: missed commands while the plant kept time (this and the '
+                         'previous tick within 1 ms)', f'{rt["missed_commands_on_time"]}', '',
+                         ''))
         if 'bag_joint_commands' in rt:
             rows.append(('real-time: recorded /joint_states, /controller/joint_command',
                          f'{rt["bag_joint_states"]}, {rt["bag_joint_commands"]}', '', ''))

@@ -74,6 +74,7 @@ class PlantNode(NnrefNode):
         else:
             self._tick_period = self.config.period
             self._last_tick = None
+            self._previous_late = False
             self.wall_timer(self.config.period, self._realtime_tick)
 
     def _ready(self):
@@ -175,11 +176,15 @@ class PlantNode(NnrefNode):
             self.get_logger().info(f'starting: {self.total_steps} steps at '
                                    f'{1.0 / self.config.period:.0f} Hz wall clock')
         else:
-            error = abs(now - self._last_tick - self._tick_period)
-            if error > 1e-3:
+            late = abs(now - self._last_tick - self._tick_period) > 1e-3
+            if late:
                 self.count('late_cycles')
             if self._command_step != self.plant.step_index:
                 self.count('missed_commands')
+                if not (late or self._previous_late):
+                    # The plant itself kept time: the loop, not a stalled machine, was late.
+                    self.count('missed_commands_on_time')
+            self._previous_late = late
         self.plant.step(self._command)
         self._last_tick = now
         if self._finished():
