@@ -207,14 +207,17 @@ class _Hostile:
         from nnref.nodes.interface import trajectory_msg
 
         k = _k(msg)
-        if k in self.done:
-            return
+        if k in self.done or k < 1:
+            return  # from step 1 on: the controller has a last valid reference to judge jumps
         self.done.add(k)
         good = ReferencePoint(0.5, 0.0)
+        # The jumps are stamped for the next step, which the controller cannot have computed
+        # yet: they meet the rate check whatever the timing (stamped k, a late arrival would
+        # be rejected as stale or conflict instead).
         bad = [(k, 'base_link', ReferencePoint(math.nan, 0.0)),
                (k, 'base_link', ReferencePoint(0.5, math.inf, vy=math.nan)),
-               (k, 'base_link', ReferencePoint(0.5, 0.5)),          # huge jump
-               (k, 'base_link', ReferencePoint(0.3, -0.4)),         # jump, far from the tool
+               (k + 1, 'base_link', ReferencePoint(0.5, 0.5)),      # huge jump
+               (k + 1, 'base_link', ReferencePoint(0.3, -0.4)),     # jump, far from the tool
                (k, 'base_link', ReferencePoint(3.0, 0.0)),          # outside the workspace
                (k, 'tool0', good),                                  # wrong frame
                (k, '', good),
@@ -281,9 +284,10 @@ def test_hostile_reference_publisher(procs):
                 if key.startswith('references_rejected_')}
     # Every bad reference that reached the controller was rejected; a flood can overflow the
     # reliable keep_last(100) queue under load, so DDS may drop a few before delivery. None
-    # was used: the torques equal the clean core run (below).
-    assert 0.9 * hostile.sent <= sum(rejected.values()) <= hostile.sent, rejected
+    # was used: the torques equal the clean core run (below). A valid reference displaced past
+    # its timeout (a held step, counted) is rejected too when it arrives late.
     held = int(hostile.diagnostics['references_held'])
+    assert 0.9 * hostile.sent <= sum(rejected.values()) <= hostile.sent + held, (rejected, held)
     print(f'hostile: {hostile.sent} bad references for {n} steps, rejected {rejected}; '
           f'held {held}; max |tau - core| {difference:.2e} N m; max force '
           f'{max(hostile.force.values()):.1f} N')
