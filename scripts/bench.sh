@@ -165,7 +165,7 @@ stop_graph lockstep-recorded || fail 'multi-process lockstep run (recorded) did 
 python -m nnref.bench.process_bench span "$OUT/logs/lockstep-recorded/plant.log" \
   --output "$OUT/multiproc_recorded.json" >/dev/null
 
-FIFO_NODES=(plant:80 controller:70 compensator:60 trajectory:60 probe:50)
+FIFO_NODES=("${NNREF_FIFO_GRAPH[@]}" probe:50)
 FIFO_PRIO=0
 if [[ "$RT_SCHED" == fifo ]]; then
   if nnref_fifo_available; then
@@ -190,13 +190,8 @@ nnref_start_scenario compensated realtime "$OUT/logs/realtime" "$OUT/realtime.mc
   -p "duration:=$RT_DURATION"
 SCHED_LABEL=SCHED_OTHER
 if [[ "$RT_SCHED" == fifo ]]; then
-  # Once the plant has its subscribers and publishes the handshake step, start-up is over.
-  for _ in $(seq 1200); do
-    grep -q 'handshake:' "$OUT/logs/realtime/plant.log" 2>/dev/null && break
-    nnref_check_alive >/dev/null || break
-    sleep 0.05
-  done
-  nnref_set_fifo "${FIFO_NODES[@]}" || fail 'could not move the graph to SCHED_FIFO'
+  nnref_realtime_fifo "$OUT/logs/realtime/plant.log" "${FIFO_NODES[@]}" \
+    || fail 'could not move the real-time graph to SCHED_FIFO (see its logs)'
   SCHED_LABEL="SCHED_FIFO (${FIFO_NODES[*]})"
 fi
 wait_plant "$((60 + ${RT_DURATION%.*} * 2))" realtime || fail 'real-time run failed'

@@ -7,8 +7,11 @@
 # it started and checks that each exited cleanly. Finally it analyses the bags: a side-by-side
 # metrics table and the paper's figures.
 #
-#   scripts/demo.sh [--duration S] [--scenario NAME] [--realtime] [--output DIR] [--publish]
+#   scripts/demo.sh [--duration S] [--scenario NAME] [--realtime [--fifo]] [--output DIR]
+#                   [--publish]
 #
+# --realtime runs the 200 Hz wall-clock mode instead of lockstep; --fifo then moves plant,
+# controller, compensator and trajectory to SCHED_FIFO once they are up (needs CAP_SYS_NICE).
 # Writes bags/<scenario>.mcap, bags/figures/*.png, bags/results.md, bags/metrics.json and the
 # logs of every process under bags/logs/<scenario>/ (--output DIR instead of bags/). --publish
 # also copies the figures to docs/figures/ and the table into README.md (results markers).
@@ -18,11 +21,12 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 SCENARIOS=(nominal uncertain compensated)
 DURATION=5.0
 TIMING=lockstep
+FIFO=0
 PUBLISH=0
 OUTPUT=''
 
 usage() {
-  sed -n '2,16p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
+  sed -n '2,17p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
 }
 
 fail() {
@@ -43,6 +47,7 @@ while (($#)); do
       esac
       shift 2 ;;
     --realtime) TIMING=realtime; shift ;;
+    --fifo) FIFO=1; shift ;;
     --publish) PUBLISH=1; shift ;;
     --output)
       [[ $# -ge 2 ]] || fail '--output needs a directory'
@@ -56,6 +61,12 @@ if ! [[ "$DURATION" =~ ^[0-9]+([.][0-9]+)?$ ]] || ! awk "BEGIN{exit !($DURATION 
 fi
 if ((PUBLISH)) && [[ ${#SCENARIOS[@]} -ne 3 || "$TIMING" != lockstep ]]; then
   fail '--publish needs all three scenarios in lockstep'
+fi
+if ((FIFO)) && [[ "$TIMING" != realtime ]]; then
+  fail '--fifo needs --realtime (lockstep waits for every step; real-time priorities only hurt it)'
+fi
+if ((FIFO)) && ! { command -v chrt >/dev/null 2>&1 && chrt -f 1 true 2>/dev/null; }; then
+  fail '--fifo: this user may not use SCHED_FIFO (needs CAP_SYS_NICE, e.g. root or rtprio)'
 fi
 
 [[ "$DURATION" == *.* ]] || DURATION="$DURATION.0"  # a ROS double parameter
@@ -92,6 +103,11 @@ run_scenario() {
   rm -rf "$logs"
   nnref_start_scenario "$scenario" "$TIMING" "$logs" "$BAGS/$scenario.mcap" 0 \
     -p "duration:=$DURATION" -p progress_period:=0.5
+  if ((FIFO)) && ! nnref_realtime_fifo "$logs/plant.log"; then
+    echo "[demo] error: '$scenario': could not move the graph to SCHED_FIFO" >&2
+    nnref_stop_all 5 >&2 || true
+    exit 1
+  fi
   if ! nnref_wait_plant $((60 + ${DURATION%.*} * 20)) show_progress; then
     printf '\n'
     echo "[demo] error: '$scenario': $NNREF_WAIT_ERROR" >&2

@@ -68,7 +68,8 @@ def test_demo_rejects_bad_options():
     """Bad options: one clear line, exit 2, nothing started."""
     for args, expected in ((['--duration', 'abc'], '--duration must be a positive number'),
                            (['--scenario', 'bogus'], "unknown scenario 'bogus'"),
-                           (['--frobnicate'], "unknown option '--frobnicate'")):
+                           (['--frobnicate'], "unknown option '--frobnicate'"),
+                           (['--fifo'], '--fifo needs --realtime')):
         result = subprocess.run(['bash', str(ROOT / 'scripts' / 'demo.sh'), *args],
                                 stdin=subprocess.DEVNULL, capture_output=True, text=True,
                                 timeout=60)

@@ -31,15 +31,35 @@ nnref_fifo_available() {
 }
 
 # nnref_set_fifo NAME:PRIORITY...: move every thread of the running processes NAME to the
-# real-time policy SCHED_FIFO at PRIORITY (chrt -a). Done once the graph is up, so that start-up
-# (imports, DDS discovery) competes fairly with the processes that stay SCHED_OTHER.
+# real-time policy SCHED_FIFO at PRIORITY (chrt -a); names this shell did not start are skipped.
 nnref_set_fifo() {
   local entry name prio i
   for entry in "$@"; do
     name="${entry%%:*}" prio="${entry#*:}"
-    i="$(nnref_index "$name")" || return 1
+    i="$(nnref_index "$name")" || continue
     chrt -a -f -p "$prio" "${NNREF_PIDS[$i]}" >/dev/null || return 1
   done
+}
+
+# The graph's real-time priorities: the plant (the robot) first, then the sealed controller.
+NNREF_FIFO_GRAPH=(plant:80 controller:70 compensator:60 trajectory:60)
+
+# nnref_realtime_fifo PLANT_LOG [NAME:PRIORITY...]: wait (at most 60 s) until the real-time
+# plant logging to PLANT_LOG publishes its handshake step, then nnref_set_fifo the entries
+# (default NNREF_FIFO_GRAPH). Start-up (imports, DDS discovery) thus runs on the default policy
+# and competes fairly with the processes that stay there (the recorder). Fails when a process
+# died, the handshake never came or chrt was refused.
+nnref_realtime_fifo() {
+  local log="$1" i
+  shift
+  (($#)) || set -- "${NNREF_FIFO_GRAPH[@]}"
+  for ((i = 0; i < 1200; i++)); do
+    grep -q 'handshake:' "$log" 2>/dev/null && break
+    nnref_check_alive >/dev/null || return 1
+    sleep 0.05
+  done
+  grep -q 'handshake:' "$log" 2>/dev/null || return 1
+  nnref_set_fifo "$@"
 }
 
 # nnref_node_args NODE SCENARIO: the --ros-args of NODE for SCENARIO (node file + overlays).
