@@ -18,6 +18,7 @@ import rclpy
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -207,7 +208,13 @@ def main(args=None):
     node = None
     try:
         node = RecorderNode()
-        rclpy.spin(node)
+        # EventsExecutor: a fraction of SingleThreadedExecutor's cost per message (it does not
+        # rebuild a wait set per callback). Its spin() does not return when the context shuts
+        # down (rclpy Jazzy); this bounded spin_once loop does.
+        executor = EventsExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not _shutdown_requested:
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (RecorderError, ParameterException) as error:
