@@ -130,6 +130,9 @@ def main(args=None):
         data['late_cycles'] = int(counters.get('late_cycles', 0))
         data['missed_commands'] = int(counters.get('missed_commands', 0))
         data['missed_commands_on_time'] = int(counters.get('missed_commands_on_time', 0))
+        for q in ('p50', 'p99', 'max'):  # the plant's own tick timing (its last /diagnostics)
+            value = counters.get(f'period_error_{q}_ms')
+            data[f'plant_period_error_{q}_ms'] = float(value) if value is not None else None
         data['bag_joint_states'] = len(bag.messages.get('/joint_states', []))
         data['bag_joint_commands'] = len(bag.messages.get('/controller/joint_command', []))
         _write(ns.output, data)

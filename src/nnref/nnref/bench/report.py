@@ -88,7 +88,7 @@ def figures(directory):
         'ratio': inproc_us / core_us if core_us > 0 else math.nan,
         'multiproc_rtf': float(multi['rtf']) if multi else math.nan,
         'rt_missed': int(rt['missed_commands']) if rt else -1,
-        'rt_p99_ms': float(rt['error_p99_ms']) if rt else math.nan,
+        'rt_p99_ms': _rt_p99(rt),
     }
 
     def f(x, fmt='%.1f'):
@@ -164,11 +164,20 @@ def figures(directory):
         rows.append(('real-time 200 Hz: scheduling', rt.get('sched', 'SCHED_OTHER')
                      + (f'; CPU steal during the run {rt["steal_s"]:.2f} s'
                         if not math.isnan(rt.get('steal_s', math.nan)) else ''), '', ''))
+        own = rt.get('plant_period_error_p99_ms') is not None
+        if own:
+            rows.append(("real-time: the plant's own tick period error p50 / p99 / max, ms "
+                         '(its cycle)', f'{rt["plant_period_error_p50_ms"]:.3f} / '
+                         f'{rt["plant_period_error_p99_ms"]:.3f} / '
+                         f'{rt["plant_period_error_max_ms"]:.3f}', '≤ 1 (p99)',
+                         ok(rt['plant_period_error_p99_ms'] <= 1.0)))
         rows.append(('real-time 200 Hz, period p50 / p99 / max, ms (probe receive times)',
                      f'{rt["period_p50_ms"]:.3f} / {rt["period_p99_ms"]:.3f} / '
                      f'{rt["period_max_ms"]:.3f} ({rt["messages"]} cycles)', '', ''))
-        rows.append(('real-time: period error p99 / max, ms', f'{rt["error_p99_ms"]:.3f} / '
-                     f'{rt["error_max_ms"]:.3f}', '≤ 1 (p99)', ok(rt['error_p99_ms'] <= 1.0)))
+        rows.append(('real-time: period error at the probe p99 / max, ms (plant tick + '
+                     'transport + probe wake-up: an upper bound)',
+                     f'{rt["error_p99_ms"]:.3f} / {rt["error_max_ms"]:.3f}',
+                     '' if own else '≤ 1 (p99)', '' if own else ok(rt['error_p99_ms'] <= 1.0)))
         rows.append(('real-time: missed commands / late cycles (plant counters)',
                      f'{rt["missed_commands"]} / {rt["late_cycles"]}', '0 missed',
                      ok(rt['missed_commands'] == 0)))
@@ -189,6 +198,14 @@ def figures(directory):
     for phase, name, kb in load_memory(directory):
         rows.append((f'peak RSS (VmHWM), {name} [{phase}]', f'{kb / 1024:.1f} MiB', '', ''))
     return bench, rows
+
+
+def _rt_p99(rt):
+    """Return the BENCH rt_p99_ms: the plant's own tick period error, else the probe's."""
+    if not rt:
+        return math.nan
+    own = rt.get('plant_period_error_p99_ms')
+    return float(own if own is not None else rt['error_p99_ms'])
 
 
 def bench_line(bench):

@@ -25,6 +25,7 @@ class NnrefNode(Node):
             overrides.append(Parameter('use_sim_time', value=True))
         super().__init__(name, parameter_overrides=overrides, **kwargs)
         self.counters = {}
+        self.measurements = {}  # name -> float, published with the counters (3 decimals)
         self.faults = {}
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self.wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
@@ -121,6 +122,8 @@ class NnrefNode(Node):
         status = DiagnosticStatus(level=level, name=self.get_name(), message=message,
                                   hardware_id='nnref')
         status.values = [KeyValue(key=k, value=str(v)) for k, v in sorted(self.counters.items())]
+        status.values += [KeyValue(key=k, value=f'{v:.3f}')
+                          for k, v in sorted(self.measurements.items())]
         status.values.append(KeyValue(key='last_step', value=str(self.last_step)))
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.steps.stamp(max(self.last_step, 0))

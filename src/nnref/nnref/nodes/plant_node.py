@@ -6,6 +6,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from nnref.core.plant import Plant
+from nnref.core.timing import PeriodErrors
 from nnref.nodes.base import NnrefNode, WARN
 from nnref.nodes.interface import (
     CLOCK,
@@ -75,6 +76,7 @@ class PlantNode(NnrefNode):
             self._tick_period = self.config.period
             self._last_tick = None
             self._previous_late = False
+            self._period_errors = PeriodErrors()
             self.wall_timer(self.config.period, self._realtime_tick)
 
     def _ready(self):
@@ -108,7 +110,18 @@ class PlantNode(NnrefNode):
         if not self.done.done():
             self.get_logger().info(f'finished {self.plant.step_index} steps '
                                    f'(t = {self.plant.time:.3f} s)')
+            self.publish_diagnostics()  # the final counters, not those of up to 1 s before
             self.done.set_result(self.plant.step_index)
+
+    def publish_diagnostics(self):
+        """Publish health and counters; in real time also the tick period error [ms]."""
+        if not self.lockstep:
+            stats = self._period_errors
+            self.measurements.update({
+                'period_error_p50_ms': stats.percentile(50.0) * 1e3,
+                'period_error_p99_ms': stats.percentile(99.0) * 1e3,
+                'period_error_max_ms': stats.max * 1e3})
+        super().publish_diagnostics()
 
     # --- lockstep ------------------------------------------------------------------------
 
@@ -176,7 +189,9 @@ class PlantNode(NnrefNode):
             self.get_logger().info(f'starting: {self.total_steps} steps at '
                                    f'{1.0 / self.config.period:.0f} Hz wall clock')
         else:
-            late = abs(now - self._last_tick - self._tick_period) > 1e-3
+            error = now - self._last_tick - self._tick_period
+            self._period_errors.add(error)
+            late = abs(error) > 1e-3
             if late:
                 self.count('late_cycles')
             if self._command_step != self.plant.step_index:
