@@ -26,6 +26,8 @@ from nnref.nodes.interface import (
 )
 from nnref.nodes.launching import run_node
 
+WAIT_CREDIT = 0.02  # s of waiting one lockstep timeout check may count (its period: 2 ms)
+
 
 class ControllerNode(NnrefNode):
     """Computes tau_k from the sensors and the reference of step k (eqs. 8-10), protected.
@@ -34,8 +36,10 @@ class ControllerNode(NnrefNode):
     workspace, limits, rate, stamp); rejections are counted by reason in /diagnostics.
     Lockstep: waits until the joint state, the wrench, the reference and the target wrench
     stamped t_k have all arrived. If the reference or target of step k is missing for
-    ``lockstep.reference_timeout`` wall seconds (``lockstep.lost_reference_timeout`` once the
-    reference is lost), the last valid one is held; after
+    ``lockstep.reference_timeout`` wall seconds of waiting (``lockstep.lost_reference_timeout``
+    once the reference is lost), the last valid one is held; a stall of the process or the
+    machine is not waiting (sim time stood still too: each 2 ms check counts at most
+    ``WAIT_CREDIT``), so a frozen virtual machine does not make a lockstep run deviate. After
     ``safety.reference.max_missed_steps`` misses 'reference_lost' latches.
     Realtime: computes on every joint state with the latest valid reference and target.
     A protective stop latches when |F_e| exceeds ``safety.stop.force_limit``.
@@ -130,7 +134,7 @@ class ControllerNode(NnrefNode):
         target = self._targets.get(k)
         if not self.supervisor.guard.has(k) or target is None:
             if self._waiting_since is None:
-                self._waiting_since = (k, self.wall_now())
+                self._waiting_since = (k, 0.0, self.wall_now())  # step, waited, last check
             if not timed_out or not self.supervisor.ready():
                 return
         self._compute(k, js, wr, target)
@@ -189,11 +193,15 @@ class ControllerNode(NnrefNode):
     def _check_timeout(self):
         if self._waiting_since is None:
             return
-        k, since = self._waiting_since
-        timeout = self._lost_timeout if self.supervisor.guard.lost else self._timeout
+        k, waited, checked = self._waiting_since
         if k <= self.last_step:
             self._waiting_since = None
-        elif self.wall_now() - since > timeout:
+            return
+        now = self.wall_now()
+        waited += min(now - checked, WAIT_CREDIT)
+        self._waiting_since = (k, waited, now)
+        timeout = self._lost_timeout if self.supervisor.guard.lost else self._timeout
+        if waited > timeout:
             self._try_step(k, timed_out=True)
 
     def publish_diagnostics(self):
