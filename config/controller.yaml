@@ -38,8 +38,8 @@ controller:
     # per-joint torque saturation [N m]
     torque_limit: [200.0, 200.0]
     lockstep:
-      # lockstep: wall time to wait for the reference of a step before holding the last valid one [s]
-      reference_timeout: 0.2
+      # lockstep: wall time to wait for the reference of a step before holding the last valid one (a stalled process or machine does not count) [s]
+      reference_timeout: 0.5
       # lockstep: the wait per step while the reference is lost (short, so the run goes on; long enough for a restarted compensator to answer) [s]
       lost_reference_timeout: 0.02
     # wall time without /joint_states before 'sensors lost' is reported [s]

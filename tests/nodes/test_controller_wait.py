@@ -5,7 +5,7 @@ from nnref.nodes.controller_node import ControllerNode
 
 
 def test_a_stall_does_not_count_as_waiting_for_the_reference(ros_context):
-    """A 1 s freeze counts WAIT_CREDIT; the timeout needs 0.2 s of 2 ms checks."""
+    """A 1 s freeze counts WAIT_CREDIT; the timeout needs its full waiting in 2 ms checks."""
     node = ControllerNode(context=ros_context)
     try:
         clock = [100.0]
@@ -27,7 +27,8 @@ def test_a_stall_does_not_count_as_waiting_for_the_reference(ros_context):
             node._check_timeout()
             checks += 1
         assert calls == [5]
-        # 0.2 s of waiting: 0.02 s credited for the freeze, then 2 ms per check.
-        assert 88 <= checks <= 92, checks
+        # The timeout's waiting: WAIT_CREDIT for the freeze, then 2 ms per check.
+        expected = (node._timeout - controller_node.WAIT_CREDIT) / 0.002
+        assert expected - 2 <= checks <= expected + 2, (checks, expected)
     finally:
         node.destroy_node()

@@ -78,9 +78,9 @@ CONTROLLER_PARAMS = timing_params() + arm_params('model.rigid_body', _model.rigi
           low=0.0, high=BIG),
     Param('torque_limit', tuple(_ctrl.torque_limit), 'per-joint torque saturation [N m]',
           low=1e-6, high=BIG, length=2, read_only=True),
-    Param('lockstep.reference_timeout', 0.2, 'lockstep: wall time to wait for the reference '
-          'of a step before holding the last valid one [s]', low=0.001, high=60.0,
-          read_only=True),
+    Param('lockstep.reference_timeout', 0.5, 'lockstep: wall time to wait for the reference '
+          'of a step before holding the last valid one (a stalled process or machine does not '
+          'count) [s]', low=0.001, high=60.0, read_only=True),
     Param('lockstep.lost_reference_timeout', 0.02, 'lockstep: the wait per step while the '
           'reference is lost (short, so the run goes on; long enough for a restarted '
           'compensator to answer) [s]', low=0.0, high=60.0, read_only=True),
