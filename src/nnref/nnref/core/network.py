@@ -5,12 +5,12 @@ import math
 from operator import mul
 import random
 
+from nnref.core.kernels import choose
+
 try:
     from nnref.core import _network
 except ImportError:  # a source tree that was never built (colcon build compiles _network.c)
     _network = None
-
-KERNELS = ('auto', 'c', 'python')
 
 
 def bipolar_sigmoid(x):
@@ -67,12 +67,7 @@ class NeuralNetwork:
 
     def __init__(self, config=NetworkConfig(), kernel='auto'):
         """Draw small seeded random initial weights."""
-        if kernel not in KERNELS:
-            raise ValueError(f'kernel must be one of {KERNELS}, got {kernel!r}')
-        if kernel == 'c' and _network is None:
-            raise RuntimeError('the compiled network kernel nnref.core._network is not built '
-                               '(run scripts/setup.sh, which colcon-builds it)')
-        self.kernel = 'python' if kernel == 'python' or _network is None else 'c'
+        self.kernel = choose(kernel, _network, 'nnref.core._network')
         self.config = config
         rng = random.Random(config.seed)
         s = config.init_scale

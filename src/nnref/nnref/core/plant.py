@@ -6,6 +6,7 @@ import math
 import numpy as np
 
 from nnref.core.friction import JointFriction
+from nnref.core.kernels import choose
 from nnref.core.model import TwoLinkArm, TwoLinkParameters
 from nnref.core.signals import Measurement
 from nnref.core.wall import PROFILES, Wall
@@ -14,8 +15,6 @@ try:
     from nnref.core import _rk4
 except ImportError:  # a source tree that was never built (colcon build compiles _rk4.c)
     _rk4 = None
-
-KERNELS = ('auto', 'c', 'python')
 
 
 @dataclass(frozen=True)
@@ -70,12 +69,7 @@ class Plant:
 
     def __init__(self, config=PlantConfig(), kernel='auto'):
         """Place the arm at rest at ``config.initial_position``."""
-        if kernel not in KERNELS:
-            raise ValueError(f'kernel must be one of {KERNELS}, got {kernel!r}')
-        if kernel == 'c' and _rk4 is None:
-            raise RuntimeError('the compiled plant kernel nnref.core._rk4 is not built '
-                               '(run scripts/setup.sh, which colcon-builds it)')
-        self.kernel = 'python' if kernel == 'python' or _rk4 is None else 'c'
+        self.kernel = choose(kernel, _rk4, 'nnref.core._rk4')
         self.config = config
         self.arm = TwoLinkArm(config.arm)
         self.friction = config.friction
