@@ -49,7 +49,7 @@ plant:
       # seed of the sensor noise
       seed: 0
     lockstep:
-      # lockstep: wall time before a step is re-published when no command arrives [s]
+      # lockstep: wall time before a step is re-published when no command arrives (real time: the handshake step 0) [s]
       resend_timeout: 5.0
       # lockstep: matched /joint_states subscriptions to wait for before the first step
       wait_for_subscribers: 1

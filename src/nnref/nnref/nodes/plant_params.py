@@ -38,7 +38,8 @@ PLANT_PARAMS = timing_params() + arm_params('arm', _arm, 'true') + [
           low=0.0, high=1e3),
     Param('sensor.seed', _plant.seed, 'seed of the sensor noise', low=0, high=2**31 - 1),
     Param('lockstep.resend_timeout', 5.0, 'lockstep: wall time before a step is re-published '
-          'when no command arrives [s]', low=0.01, high=3600.0),
+          'when no command arrives (real time: the handshake step 0) [s]', low=0.01,
+          high=3600.0),
 ]
 
 
