@@ -191,12 +191,11 @@ _shutdown_requested = False
 
 
 def _request_shutdown(signum, frame):
-    # Runs between bytecodes of the main thread, never inside a write: shutting the context
-    # down makes spin return (or raise ExternalShutdownException); main's finally finishes
-    # the bag.
+    # Only a flag: main's spin_once loop sees it within 0.1 s and its finally finishes the bag.
+    # The handler runs between two bytecodes of whatever callback the executor is in; shutting
+    # the context down from there could leave the executor stuck (and the bag unfinished).
     global _shutdown_requested
     _shutdown_requested = True
-    rclpy.try_shutdown()
 
 
 def main(args=None):
