@@ -10,6 +10,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from nnref.nodes.parameters import ConfigurationError
@@ -48,15 +49,25 @@ def parse_cli(args, description):
 
 
 def run_node(node_class, args=None, description='', until_done=False):
-    """Create ``node_class()`` and spin it until shutdown (or its ``done`` future).
+    """Create ``node_class()`` and spin it until SIGINT/SIGTERM (or its ``done`` future).
 
-    A ConfigurationError at start-up prints one line and exits with status 2.
+    A ConfigurationError at start-up prints one line and exits with status 2. SIGINT and
+    SIGTERM only set a flag that the spin loop checks every 0.1 s at most; the context is shut
+    down after the loop. rclpy's own handlers would shut it down from another thread while
+    EventsExecutor may be converting a message for a callback, which fails now and then
+    ('Unable to convert call argument', seen in a fresh-clone run).
     """
     argv = parse_cli(args, description)
     # `kill -USR1 <pid>` prints every thread's Python stack to stderr (the scripts do this
     # before they SIGKILL a node that did not stop).
     faulthandler.register(signal.SIGUSR1, all_threads=True)
-    rclpy.init(args=argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+
+    def request_stop(signum, frame):
+        stop.append(signum)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, request_stop)
     node = None
     status = 0
     try:
@@ -68,20 +79,16 @@ def run_node(node_class, args=None, description='', until_done=False):
         # 10-30 ms gen-2 pauses per node otherwise, each one a missed 5 ms real-time cycle).
         gc.collect()
         gc.freeze()
-        # EventsExecutor.spin() and spin_until_future_complete() do not return when SIGINT or
-        # SIGTERM shuts the context down (rclpy Jazzy); a bounded spin_once loop does.
+        # A bounded spin_once loop (EventsExecutor.spin() does not return on a shutdown in
+        # rclpy Jazzy), which also sees the stop flag.
         context = node.context
-        while context.ok() and not (until_done and node.done.done()):
+        while context.ok() and not stop and not (until_done and node.done.done()):
             executor.spin_once(timeout_sec=0.1)
     except ConfigurationError as exc:
         print(f'{node_class.__name__}: {exc}', file=sys.stderr)
         status = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (_rclpy.RCLError, _rclpy.InvalidHandle):
-        # SIGINT/SIGTERM shut the context down while a callback was publishing: a clean stop.
-        if node is None or node.context.ok():
-            raise
     finally:
         if node is not None:
             node.shutdown()
