@@ -65,9 +65,6 @@ fi
 if ((FIFO)) && [[ "$TIMING" != realtime ]]; then
   fail '--fifo needs --realtime (lockstep waits for every step; real-time priorities only hurt it)'
 fi
-if ((FIFO)) && ! { command -v chrt >/dev/null 2>&1 && chrt -f 1 true 2>/dev/null; }; then
-  fail '--fifo: this user may not use SCHED_FIFO (needs CAP_SYS_NICE, e.g. root or rtprio)'
-fi
 
 [[ "$DURATION" == *.* ]] || DURATION="$DURATION.0"  # a ROS double parameter
 "$ROOT/scripts/setup.sh" >"${TMPDIR:-/tmp}/nnref-setup.log" 2>&1 || {
@@ -79,6 +76,9 @@ source "$ROOT/scripts/env.sh"
 # shellcheck source=scripts/lib/graph.sh
 source "$ROOT/scripts/lib/graph.sh"
 cd "$ROOT"
+if ((FIFO)) && ! nnref_fifo_available; then
+  fail '--fifo: this user may not use SCHED_FIFO (needs CAP_SYS_NICE, e.g. root or rtprio)'
+fi
 
 BAGS="${OUTPUT:-$ROOT/bags}"
 mkdir -p "$BAGS/logs" "$BAGS/figures" 2>/dev/null || fail "cannot create output directory $BAGS"

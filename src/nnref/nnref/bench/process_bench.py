@@ -119,7 +119,8 @@ def main(args=None):
         receive, stamps = read_probe(ns.probe)
         # Step 0 is the start handshake (published, then held until its command arrives): the
         # 200 Hz cycle starts with step 1.
-        receive = [r for r, s in zip(receive, stamps) if s != min(stamps)]
+        handshake = min(stamps)
+        receive = [r for r, s in zip(receive, stamps) if s != handshake]
         data = period_stats(receive, ns.period)
         data['stamps_unique'] = len(set(stamps))
         data['sched'], data['steal_s'] = ns.sched, ns.steal

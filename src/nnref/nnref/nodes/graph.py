@@ -117,8 +117,9 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
         controller = make(ControllerNode, 'controller')
         if use_compensator:
             make(CompensatorNode, 'compensator')
-        probe = Probe(plant.config.period, context=context) if record else None
+        probe = None
         if record:
+            probe = Probe(plant.config.period, context=context)
             nodes.append(probe)
         ex = EXECUTORS[executor](context=context)
         for node in nodes:
