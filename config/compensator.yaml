@@ -1,41 +1,40 @@
-# Neural reference compensator: network, training signals, input scaling.
+# Reference compensator: network, the controller's published gains, training.
+# Generated from the configuration dataclasses (python -m nnref.nodes.config_files config/).
 # Doubles are written with a decimal point (100.0): ROS 2 parameters are typed.
 compensator:
   ros__parameters:
-    # lockstep: wait for every step; realtime: 200 Hz wall clock
-    timing: 'lockstep'
-    # control period [s]
-    period: 0.005
-    kinematics:
-      # link lengths for the forward kinematics of the measured joints [m]
-      link_lengths: [0.4, 0.4]
     # learn, frozen (no learning) or off (raw trajectory passes)
     mode: 'learn'
     network:
-      # hidden units
+      # network inputs (without the bias input)
+      inputs: 6
+      # hidden units (paper: 6)
       hidden: 6
+      # linear outputs
+      outputs: 2
       # eta per output [phi_p, phi_f] (eq. 25)
       learning_rates: [0.001, 0.0007]
-      # alpha (eq. 25)
+      # alpha of eq. (25)
       momentum: 0.9
-      # initial weights in [-s, s]
+      # initial weights uniform in [-s, s]
       init_scale: 0.03
       # seed of the initial weights
       seed: 1
-    training:
-      # M of v_p
+    gains:
+      # M of eq. (10) in y
       position_mass: 1.0
-      # B of v_p
+      # B of eq. (10) in y (k_d)
       position_damping: 20.0
-      # K of v_p
+      # K of eq. (10) in y (k_p)
       position_stiffness: 100.0
-      # m of v_f
+      # m of eq. (10) in x
       force_mass: 1.0
-      # b of v_f
+      # b of eq. (10) in x
       force_damping: 100.0
-      # k of v_f, free space
+      # k of eq. (10) in x, free space
       free_space_stiffness: 2500.0
-      # v_f in contact: eq. 19 or 22
+    training:
+      # v_f in contact: eq. (19), eq. (22) or both
       contact_signal: 'force_pd'
       # include finite-difference acceleration errors in v
       acceleration_terms: true
@@ -56,14 +55,12 @@ compensator:
       error: 0.005
       # input scale of eps_dot [m/s]
       error_rate: 0.05
-    # contact when F_x exceeds it [N]
+    # contact space when the measured F_x exceeds it [N]
     contact_threshold: 0.5
-    weights:
-      # warm start: JSON weights to load at start ("" = none)
-      load_path: ''
-      # JSON file to save the weights to at exit ("" = none)
-      save_path: ''
-    # Correction envelope and divergence guard (read-only at run time; see README 'Faults').
+    # link lengths for the forward kinematics of the measured joints [m]
+    link_lengths: [0.4, 0.4]
+    # control period (sampling time) [s]
+    period: 0.005
     envelope:
       # bounds of |phi_p| [m] and |phi_f| [m or m/s]
       max_correction: [0.1, 0.5]
@@ -73,5 +70,12 @@ compensator:
       max_weight_norm: 100.0
       # after divergence: last_good weights (frozen) or pass_through the raw trajectory
       fallback: 'last_good'
+    # lockstep: wait for every step; realtime: a wall-clock period
+    timing: 'lockstep'
+    weights:
+      # warm start: JSON weights to load at start ("" = none)
+      load_path: ''
+      # JSON file to save the weights to at exit ("" = none)
+      save_path: ''
     # wall time without /joint_states before 'inputs lost' is reported [s]
     sensor_timeout: 2.0

@@ -1,55 +1,48 @@
-# Sealed impedance controller: gains of eq. (10) (paper Sec. V-B) and its own nominal model.
+# Sealed impedance controller: eq. (10) gains, nominal model, safety limits.
+# Generated from the configuration dataclasses (python -m nnref.nodes.config_files config/).
 # Doubles are written with a decimal point (100.0): ROS 2 parameters are typed.
 controller:
   ros__parameters:
-    # lockstep: wait for every step; realtime: 200 Hz wall clock
-    timing: 'lockstep'
-    # control period [s]
-    period: 0.005
+    gains:
+      # M of eq. (10) in y
+      position_mass: 1.0
+      # B of eq. (10) in y (k_d)
+      position_damping: 20.0
+      # K of eq. (10) in y (k_p)
+      position_stiffness: 100.0
+      # m of eq. (10) in x
+      force_mass: 1.0
+      # b of eq. (10) in x
+      force_damping: 100.0
+      # k of eq. (10) in x, free space
+      free_space_stiffness: 2500.0
     model:
-      rigid_body:
-        # nominal model link lengths [m]
-        link_lengths: [0.4, 0.4]
-        # nominal model link masses [kg]
-        link_masses: [5.0, 5.0]
-        # nominal model mass distribution
-        mass_model: 'rod'
-        # nominal model gravity along -y [m/s^2]
-        gravity: 0.0
-      # nominal model D-hat, h-hat
+      # nominal model family of D-hat, h-hat
       kind: 'rigid_body'
+      rigid_body:
+        # link lengths [m]
+        link_lengths: [0.4, 0.4]
+        # link masses [kg]
+        link_masses: [5.0, 5.0]
+        # mass distribution of the links
+        mass_model: 'rod'
+        # gravity along -y (0: horizontal plane) [m/s^2]
+        gravity: 0.0
       # constant diagonal D-hat of kind 'diagonal' [kg m^2]
       inertia: [1.0, 0.3]
-    gains:
-      # M in y
-      position_mass: 1.0
-      # B in y (k_d)
-      position_damping: 20.0
-      # K in y (k_p)
-      position_stiffness: 100.0
-      # m in x
-      force_mass: 1.0
-      # b in x
-      force_damping: 100.0
-      # k in x, free space
-      free_space_stiffness: 2500.0
-    # contact when F_x exceeds it [N]
+      # factor on D-hat (every kind)
+      inertia_scale: 1.0
+      # factor on h-hat of kind 'rigid_body' (0: h-hat = 0)
+      bias_scale: 1.0
+    # contact space when the measured F_x exceeds it [N]
     contact_threshold: 0.5
     # per-joint torque saturation [N m]
     torque_limit: [200.0, 200.0]
-    lockstep:
-      # lockstep: wall time to wait for the reference of a step before holding the last valid one (a stalled process or machine does not count) [s]
-      reference_timeout: 0.5
-      # lockstep: the wait per step while the reference is lost (short, so the run goes on; long enough for a restarted compensator to answer) [s]
-      lost_reference_timeout: 0.02
-    # wall time without /joint_states before 'sensors lost' is reported [s]
-    sensor_timeout: 2.0
-    # Safety limits (read-only at run time; see README 'Faults').
     safety:
       reference:
         # frame every reference must be given in
         frame_id: 'base_link'
-        # consecutive steps without a valid reference before the 'reference lost' fault latches
+        # consecutive steps without a valid reference before 'reference lost' latches
         max_missed_steps: 10
         # after 'reference lost': auto (follow fresh references again) or latch (hold until restart)
         recovery: 'auto'
@@ -82,3 +75,14 @@ controller:
         retreat: 0.01
       # larger (or negative) target forces are rejected [N]
       max_desired_force: 80.0
+    # lockstep: wait for every step; realtime: a wall-clock period
+    timing: 'lockstep'
+    # control period (sampling time) [s]
+    period: 0.005
+    lockstep:
+      # wall time to wait for the reference of a step before holding the last valid one (a stalled process or machine does not count) [s]
+      reference_timeout: 0.5
+      # the wait per step while the reference is lost (short, so the run goes on; long enough for a restarted compensator to answer) [s]
+      lost_reference_timeout: 0.02
+    # wall time without /joint_states before 'sensors lost' is reported [s]
+    sensor_timeout: 2.0

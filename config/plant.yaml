@@ -1,32 +1,21 @@
-# Plant: the simulated two-link arm, its joint friction, the wall and the F/T sensor.
+# Plant: the simulated two-link arm, its joint friction, the wall, the F/T sensor.
+# Generated from the configuration dataclasses (python -m nnref.nodes.config_files config/).
 # Doubles are written with a decimal point (100.0): ROS 2 parameters are typed.
 plant:
   ros__parameters:
-    # lockstep: wait for every step; realtime: 200 Hz wall clock
-    timing: 'lockstep'
-    # control period [s]
-    period: 0.005
     arm:
-      # true link lengths [m]
+      # link lengths [m]
       link_lengths: [0.4, 0.4]
-      # true link masses [kg]
+      # link masses [kg]
       link_masses: [5.0, 5.0]
-      # true mass distribution
+      # mass distribution of the links
       mass_model: 'rod'
-      # true gravity along -y [m/s^2]
+      # gravity along -y (0: horizontal plane) [m/s^2]
       gravity: 0.0
-    # sim time to run, then stop [s]; 0 = run until stopped
-    duration: 5.0
-    # RK4 sub-steps per control period
-    substeps: 10
-    # tool position at t = 0 [m]
-    initial_position: [0.48, 0.0]
-    # sign of q2 in the initial configuration
-    elbow: 1.0
     friction:
-      # viscous joint friction [N m s/rad]
+      # viscous joint friction per joint [N m s/rad]
       viscous: [0.0, 0.0]
-      # Coulomb joint friction [N m]
+      # Coulomb joint friction per joint [N m]
       coulomb: [0.0, 0.0]
       # Coulomb smoothing velocity [rad/s]
       velocity_scale: 0.01
@@ -37,23 +26,37 @@ plant:
       stiffness: 10000.0
       # wall surface shape
       profile: 'flat'
-      # slope dx/dy of a sloped wall
+      # slope dx/dy of a 'sloped' wall
       slope: 0.0
-      # amplitude of a sinusoidal wall [m]
+      # amplitude of a 'sinusoidal' wall [m]
       amplitude: 0.0
-      # wavelength of a sinusoidal wall [m]
+      # wavelength of a 'sinusoidal' wall [m]
       wavelength: 0.2
     sensor:
-      # F/T sensor noise std [N]
+      # F/T sensor noise standard deviation per axis [N]
       force_noise_std: 0.0
+      # F/T sensor bias (x, y) [N]
+      force_bias: [0.0, 0.0]
       # seed of the sensor noise
       seed: 0
+    # control period (sampling time) [s]
+    period: 0.005
+    # RK4 sub-steps per control period
+    substeps: 10
+    # tool position at t = 0, at rest [m]
+    initial_position: [0.48, 0.0]
+    # sign of q2 of the initial configuration
+    elbow: 1.0
+    # lockstep: wait for every step; realtime: a wall-clock period
+    timing: 'lockstep'
+    # sim time to run, then stop; 0 = run until stopped [s]
+    duration: 5.0
     lockstep:
-      # lockstep: wall time before a step is re-published when no command arrives (real time: the handshake step 0) [s]
+      # wall time before a step is re-published when no command arrives (real time: the handshake step 0) [s]
       resend_timeout: 5.0
-      # lockstep: matched /joint_states subscriptions to wait for before the first step
+      # matched /joint_states subscriptions to wait for before the first step
       wait_for_subscribers: 1
-    # wall time to wait once the subscribers are there, before the first step [s]
+    # wall time to wait once the subscribers are there, before the first step, so that every other endpoint is matched too [s]
     start_delay: 0.0
-    # log the sim time reached every this many sim seconds; 0 = never
+    # log the sim time reached every this many sim seconds; 0 = never [s]
     progress_period: 1.0

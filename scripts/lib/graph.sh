@@ -67,10 +67,11 @@ nnref_node_args() {
   local node="$1" scenario="$2" root="$3"
   local args=(--ros-args --params-file "$root/config/$node.yaml")
   case "$scenario" in
-    nominal) args+=(--params-file "$root/config/scenarios/nominal.yaml") ;;
-    uncertain) args+=(--params-file "$root/config/scenarios/uncertain.yaml") ;;
+    nominal|uncertain|unknown_model) args+=(--params-file "$root/config/scenarios/$scenario.yaml") ;;
     compensated) args+=(--params-file "$root/config/scenarios/uncertain.yaml"
                         --params-file "$root/config/scenarios/compensated.yaml") ;;
+    unknown_model_compensated) args+=(--params-file "$root/config/scenarios/unknown_model.yaml"
+                                      --params-file "$root/config/scenarios/compensated.yaml") ;;
     *) echo "unknown scenario $scenario" >&2; return 2 ;;
   esac
   printf '%s\n' "${args[@]}"
@@ -93,17 +94,17 @@ nnref_start_scenario() {
     subscribers=2
   fi
   for node in controller compensator trajectory; do
-    if [[ "$node" == compensator && "$scenario" != compensated ]]; then
+    if [[ "$node" == compensator && "$scenario" != *compensated ]]; then
       continue
     fi
     mapfile -t args < <(nnref_node_args "$node" "$scenario" "$PWD")
     args+=(-p "timing:=$timing")
-    if [[ "$node" == trajectory && "$scenario" != compensated ]]; then
+    if [[ "$node" == trajectory && "$scenario" != *compensated ]]; then
       args+=(-r /desired_trajectory:=/controller/reference_trajectory)
     fi
     nnref_start "$node" "$logs/$node.log" "$node" "${args[@]}"
   done
-  [[ "$scenario" == compensated ]] && subscribers=$((subscribers + 1))
+  [[ "$scenario" == *compensated ]] && subscribers=$((subscribers + 1))
   mapfile -t args < <(nnref_node_args plant "$scenario" "$PWD")
   nnref_start plant "$logs/plant.log" plant "${args[@]}" -p "timing:=$timing" \
     -p "lockstep.wait_for_subscribers:=$((subscribers + extra))" -p start_delay:=1.0 "$@"

@@ -13,7 +13,7 @@ from nnref.core.compensator import (
     TrainingSignalConfig,
 )
 from nnref.core.envelope import EnvelopeConfig
-from nnref.core.model import TwoLinkArm
+from nnref.core.model import TwoLinkArm, TwoLinkParameters
 from nnref.core.network import NeuralNetwork
 from nnref.core.scenarios import scenario
 from nnref.core.signals import Measurement, ReferencePoint
@@ -88,8 +88,8 @@ def test_training_signals_match_eqs_19_to_21():
     """
     config = CompensatorConfig(mode='frozen',
                                training=TrainingSignalConfig(contact_signal='force_error'))
-    t = config.training
-    arm = TwoLinkArm(config.kinematics)
+    t = config.gains
+    arm = TwoLinkArm(TwoLinkParameters(link_lengths=config.link_lengths))
     comp = ReferenceCompensator(config)
     states = [((0.2, 1.9), (0.3, -0.4), (0.1, 0.0)), ((0.21, 1.89), (0.25, -0.3), (0.2, 0.0)),
               ((0.22, 1.88), (0.2, -0.2), (12.0, 0.3))]
@@ -110,7 +110,7 @@ def test_training_signals_match_eqs_19_to_21():
             v_f /= t.force_mass
             if previous is not None:
                 v_f += (big_e_dot - previous[1]) / config.period
-            v_f *= t.free_space_scale
+            v_f *= config.training.free_space_scale
             assert not comp.in_contact
         assert comp.training_signal == pytest.approx((v_p, v_f), rel=1e-12, abs=1e-12)
         previous = (eps_dot, big_e_dot)
@@ -148,7 +148,7 @@ def test_update_trains_the_previous_forward_pass():
     comp = ReferenceCompensator(config)
     shadow = NeuralNetwork(config.network)
     s = config.scaling
-    arm = TwoLinkArm(config.kinematics)
+    arm = TwoLinkArm(TwoLinkParameters(link_lengths=config.link_lengths))
     inputs = []
     for k, fx in enumerate((0.0, 3.0, 22.0, 18.0)):
         q, qd = (0.2 + 0.01 * k, 1.9 - 0.01 * k), (0.3, -0.4)

@@ -116,7 +116,7 @@ def test_jacobian_dot_matches_finite_differences():
         numeric = (arm.jacobian(q + qd * dt) - arm.jacobian(q - qd * dt)) / (2.0 * dt)
         jdot = arm.jacobian_dot(q, qd)
         assert np.abs(jdot - numeric).max() < 1e-7 * (1.0 + np.abs(numeric).max())
-        assert np.allclose(arm._jdot_qd(*q, *qd), jdot @ qd, rtol=0.0, atol=1e-12)
+        assert np.allclose(arm.jdot_qd(*q, *qd), jdot @ qd, rtol=0.0, atol=1e-12)
 
 
 def test_jacobian_matches_finite_differences_of_kinematics():

@@ -7,7 +7,7 @@ import pytest
 
 from nnref.core.friction import JointFriction
 from nnref.core.model import TwoLinkParameters
-from nnref.core.plant import Plant, PlantConfig
+from nnref.core.plant import Plant, PlantConfig, SensorConfig
 from nnref.core.scenarios import scenario
 from nnref.core.simulation import simulate
 from nnref.core.wall import Wall
@@ -132,12 +132,12 @@ def test_sloped_wall_force_is_gradient_of_its_energy():
 def test_sensor_noise_is_seeded_and_reset():
     """Sensor noise repeats for the same seed, differs for another, restarts on reset()."""
     def readings(seed):
-        plant = Plant(PlantConfig(force_noise_std=0.5, seed=seed))
+        plant = Plant(PlantConfig(sensor=SensorConfig(force_noise_std=0.5, seed=seed)))
         return [plant.measure().force for _ in range(5)]
 
     assert readings(3) == readings(3)
     assert readings(3) != readings(4)
-    plant = Plant(PlantConfig(force_noise_std=0.5, seed=3))
+    plant = Plant(PlantConfig(sensor=SensorConfig(force_noise_std=0.5, seed=3)))
     first = [plant.measure().force for _ in range(3)]
     plant.reset()
     assert [plant.measure().force for _ in range(3)] == first

@@ -5,7 +5,8 @@ from dataclasses import fields, replace
 import numpy as np
 import pytest
 
-from nnref.core.scenarios import scenario, SCENARIO_NAMES
+from nnref.core.plant import SensorConfig
+from nnref.core.scenarios import CELLS, scenario, SCENARIO_NAMES
 from nnref.core.simulation import ClosedLoop, simulate, SimulationResult
 
 ARRAYS = [f.name for f in fields(SimulationResult)]
@@ -40,8 +41,10 @@ def test_different_network_seed_gives_different_arrays():
 def test_noise_seed_is_deterministic():
     """With sensor noise the same plant seed repeats and another seed differs."""
     base = scenario('uncertain')
-    noisy = replace(base, plant=replace(base.plant, force_noise_std=0.2, seed=4))
-    other = replace(base, plant=replace(base.plant, force_noise_std=0.2, seed=5))
+    noisy = replace(base, plant=replace(base.plant, sensor=SensorConfig(force_noise_std=0.2,
+                                                                        seed=4)))
+    other = replace(noisy, plant=replace(base.plant, sensor=SensorConfig(force_noise_std=0.2,
+                                                                         seed=5)))
     assert np.array_equal(simulate(noisy, 1.0).force, simulate(noisy, 1.0).force)
     assert not np.array_equal(simulate(noisy, 1.0).force, simulate(other, 1.0).force)
 
@@ -66,11 +69,13 @@ def test_closed_loop_step_matches_simulate():
 
 
 def test_uncertain_and_compensated_differ_only_in_compensator():
-    """The presets share plant, controller and task; only 'compensated' has a compensator."""
-    u, c = scenario('uncertain'), scenario('compensated')
-    assert (u.plant, u.controller, u.task) == (c.plant, c.controller, c.task)
-    assert u.compensator is None and c.compensator is not None
-    assert set(SCENARIO_NAMES) == {'nominal', 'uncertain', 'compensated'}
+    """Each compensated preset is its cell (plant, controller, task) plus a compensator."""
+    for compensated, cell in CELLS.items():
+        u, c = scenario(cell), scenario(compensated)
+        assert (u.plant, u.controller, u.task) == (c.plant, c.controller, c.task)
+        assert u.compensator is None and c.compensator is not None
+    assert set(SCENARIO_NAMES) == {'nominal', 'uncertain', 'compensated', 'unknown_model',
+                                   'unknown_model_compensated'}
     with pytest.raises(ValueError, match='unknown scenario'):
         scenario('bogus')
 

@@ -9,7 +9,7 @@ from nnref.core.controller import ControllerConfig, ImpedanceGains, NominalModel
 from nnref.core.friction import JointFriction
 from nnref.core.model import TwoLinkParameters
 from nnref.core.network import NetworkConfig
-from nnref.core.plant import PlantConfig
+from nnref.core.plant import PlantConfig, SensorConfig
 from nnref.core.trajectory import TaskConfig
 from nnref.core.wall import Wall
 
@@ -34,7 +34,8 @@ BAD = [
     (PlantConfig, {'period': -0.005}, 'period'),
     (PlantConfig, {'substeps': 0}, 'substeps'),
     (PlantConfig, {'substeps': 2.5}, 'substeps'),
-    (PlantConfig, {'force_noise_std': -0.1}, 'force_noise_std'),
+    (SensorConfig, {'force_noise_std': -0.1}, 'force_noise_std'),
+    (SensorConfig, {'force_bias': (0.0,)}, 'force_bias'),
     (ImpedanceGains, {'position_mass': 0.0}, 'position_mass'),
     (ImpedanceGains, {'force_mass': -1.0}, 'force_mass'),
     (ImpedanceGains, {'position_damping': -20.0}, 'position_damping'),
@@ -55,15 +56,19 @@ BAD = [
     (NetworkConfig, {'momentum': -0.1}, 'momentum'),
     (NetworkConfig, {'init_scale': -0.1}, 'init_scale'),
     (TrainingSignalConfig, {'contact_signal': 'force_jerk'}, 'contact_signal'),
-    (TrainingSignalConfig, {'position_mass': 0.0}, 'position_mass'),
-    (TrainingSignalConfig, {'force_mass': -1.0}, 'force_mass'),
+    (TrainingSignalConfig, {'free_space_scale': 0.0}, 'free_space_scale'),
+    (NominalModel, {'inertia_scale': 0.0}, 'inertia_scale'),
+    (NominalModel, {'bias_scale': -1.0}, 'bias_scale'),
     (InputScaling, {'force': 0.0}, 'force'),
     (InputScaling, {'error_rate': -0.05}, 'error_rate'),
     (CompensatorConfig, {'mode': 'adaptive'}, 'mode'),
     (CompensatorConfig, {'period': 0.0}, 'period'),
     (CompensatorConfig, {'network': NetworkConfig(inputs=4)}, 'network'),
     (TaskConfig, {'approach_duration': 0.0}, 'approach_duration'),
-    (TaskConfig, {'period': -2.0}, 'period'),
+    (TaskConfig, {'frequency': -2.0}, 'frequency'),
+    (TaskConfig, {'force_profile': 'wave'}, 'force_profile'),
+    (TaskConfig, {'force_profile': 'steps', 'force_change': -30.0}, 'negative'),
+    (Wall, {'slope': 0.2}, 'sloped'),
     (TaskConfig, {'desired_force': -20.0}, 'desired_force'),
 ]
 

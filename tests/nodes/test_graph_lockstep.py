@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from nnref.core.scenarios import scenario
+from nnref.core.scenarios import scenario, SCENARIO_NAMES
 from nnref.core.simulation import simulate
 from nnref.nodes.graph import run_graph
 
@@ -16,7 +16,7 @@ def _max_difference(a, b):
     return {f: float(np.max(np.abs(getattr(a, f) - getattr(b, f)))) for f in FIELDS}
 
 
-@pytest.mark.parametrize('name', ['nominal', 'uncertain', 'compensated'])
+@pytest.mark.parametrize('name', SCENARIO_NAMES)
 def test_graph_equals_core_simulation(name):
     """Every series on the topics equals the core's closed loop of the scenario to 1e-9."""
     run = run_graph(name, DURATION, timeout=60.0)

@@ -8,12 +8,13 @@ from rclpy.parameter import Parameter
 from nnref.core.compensator import CompensatorConfig
 from nnref.core.scenarios import scenario
 from nnref.nodes.compensator_node import CompensatorNode
+from nnref.nodes.config_files import files, node_leaves
 from nnref.nodes.controller_node import ControllerNode
 from nnref.nodes.param_files import (
     config_dir,
     load_param_files,
+    node_param_files,
     overrides_for,
-    scenario_param_files,
 )
 from nnref.nodes.parameters import ConfigurationError
 from nnref.nodes.plant_node import PlantNode
@@ -30,38 +31,57 @@ def _build(ros_context, name, overrides):
     return config
 
 
+def test_config_files_are_what_the_dataclasses_declare():
+    """config/<node>.yaml equal what the schema writes (descriptions, units, defaults).
+
+    A field added to a configuration dataclass without regenerating the files fails here
+    (python -m nnref.nodes.config_files config/).
+    """
+    for name, text in files().items():
+        with open(os.path.join(config_dir(), name), encoding='utf-8') as f:
+            assert f.read() == text, f'config/{name} is stale'
+
+
 @pytest.mark.parametrize('name', sorted(NODES))
-def test_node_file_loads_and_equals_core_defaults(ros_context, name):
-    """config/<node>.yaml loads and repeats exactly the core's default configuration."""
-    path = os.path.join(config_dir(), f'{name}.yaml')
-    merged = load_param_files([path])
-    assert merged[name], f'{path} has no parameters for {name}'
-    with_file = _build(ros_context, name, overrides_for(name, merged))
-    without = _build(ros_context, name, [])
-    assert with_file == without
+def test_node_files_load_and_equal_core_defaults(ros_context, name):
+    """The node's file sets every parameter it declares, to the core's defaults."""
+    merged = load_param_files([os.path.join(config_dir(), f'{name}.yaml')])
+    overrides = overrides_for(name, merged)
+    assert {p.name for p in overrides} == {leaf.name for leaf in node_leaves(NODES[name])}
+    assert _build(ros_context, name, overrides) == _build(ros_context, name, [])
 
 
-@pytest.mark.parametrize('scenario_name', ['nominal', 'uncertain', 'compensated'])
+@pytest.mark.parametrize('scenario_name', ['nominal', 'uncertain', 'compensated',
+                                           'unknown_model', 'unknown_model_compensated'])
 def test_scenario_files_equal_core_presets(ros_context, scenario_name):
     """The scenario overlays give the nodes exactly the core preset's configuration."""
-    merged = load_param_files(scenario_param_files(scenario_name))
     preset = scenario(scenario_name)
-    assert _build(ros_context, 'plant', overrides_for('plant', merged)) == preset.plant
-    assert _build(ros_context, 'controller',
-                  overrides_for('controller', merged)) == preset.controller
-    assert _build(ros_context, 'trajectory', overrides_for('trajectory', merged)) == preset.task
-    if preset.compensator is not None:
-        assert _build(ros_context, 'compensator',
-                      overrides_for('compensator', merged)) == preset.compensator
+    expected = {'plant': preset.plant, 'controller': preset.controller,
+                'trajectory': preset.task, 'compensator': preset.compensator}
+    for name, config in expected.items():
+        if config is not None:
+            merged = load_param_files(node_param_files(name, scenario_name))
+            assert _build(ros_context, name, overrides_for(name, merged)) == config, name
 
 
 def test_uncertain_and_compensated_share_the_controller_file():
-    """The sealed controller's configuration comes from the very same file in both."""
-    unc = [f for f in scenario_param_files('uncertain') if 'scenarios' in f]
-    comp = [f for f in scenario_param_files('compensated') if 'scenarios' in f]
-    assert unc[0] == comp[0]
-    merged_comp_only = load_param_files(comp[1:])
-    assert 'controller' not in merged_comp_only and 'plant' not in merged_comp_only
+    """The sealed controller's configuration comes from the very same files in both."""
+    for cell, compensated in (('uncertain', 'compensated'),
+                              ('unknown_model', 'unknown_model_compensated')):
+        unc = node_param_files('controller', cell)
+        comp = node_param_files('controller', compensated)
+        assert comp[:len(unc)] == unc
+        merged_comp_only = load_param_files(comp[len(unc):])
+        assert 'controller' not in merged_comp_only and 'plant' not in merged_comp_only
+
+
+@pytest.mark.parametrize('name', sorted(NODES))
+def test_unknown_parameter_is_refused(ros_context, name):
+    """A misspelt parameter stops the node with one line naming it (rclpy would ignore it)."""
+    with pytest.raises(ConfigurationError, match='unknown parameter wall.stifness') as info:
+        NODES[name](context=ros_context,
+                    parameter_overrides=[Parameter('wall.stifness', value=1.0)])
+    assert '\n' not in str(info.value)
 
 
 @pytest.mark.parametrize('name, param, value, expected', [
@@ -72,7 +92,10 @@ def test_uncertain_and_compensated_share_the_controller_file():
     ('plant', 'friction.viscous', [1.0], "'friction.viscous' needs 2 values"),
     ('controller', 'gains.force_mass', 0.0, "'gains.force_mass' = 0.0 is out of range"),
     ('controller', 'model.kind', 'oracle', "'model.kind' = 'oracle' is not one of"),
-    ('trajectory', 'task.period', -2.0, "'task.period' = -2.0 is out of range"),
+    ('trajectory', 'task.frequency', -2.0, "'task.frequency' = -2.0 is out of range"),
+    ('controller', 'safety.reference.frame_id', '', 'frame_id must not be empty'),
+    ('plant', 'wall.slope', 0.2, "needs profile 'sloped'"),
+    ('controller', 'model.bias_scale', -1.0, "'model.bias_scale' = -1.0 is out of range"),
     ('compensator', 'network.momentum', 1.5, "'network.momentum' = 1.5 is out of range"),
     ('compensator', 'mode', 'maybe', "'mode' = 'maybe' is not one of"),
     ('compensator', 'network.learning_rates', 'fast', "'network.learning_rates' has the wrong"),

@@ -5,9 +5,9 @@ import signal as signals
 import subprocess
 import time
 
+from nnref.nodes.param_files import node_param_files
+
 CONFIG = os.path.join(os.path.dirname(__file__), '..', '..', 'config')
-SCENARIO_FILES = {'nominal': ['nominal.yaml'], 'uncertain': ['uncertain.yaml'],
-                  'compensated': ['uncertain.yaml', 'compensated.yaml']}
 REMAP_TRAJECTORY = ['-r', '/desired_trajectory:=/controller/reference_trajectory']
 
 
@@ -20,8 +20,7 @@ def recorder_args(output, *extra):
 
 def node_args(name, scenario, *extra):
     """Return the `ros2 run nnref <name>` command line with the node's and scenario's files."""
-    files = [os.path.join(CONFIG, f'{name}.yaml')]
-    files += [os.path.join(CONFIG, 'scenarios', f) for f in SCENARIO_FILES[scenario]]
+    files = node_param_files(name, scenario, CONFIG)
     args = ['ros2', 'run', 'nnref', name, '--ros-args']
     for f in files:
         args += ['--params-file', os.path.abspath(f)]

@@ -143,11 +143,11 @@ def numpy_plant(config):
 
     def derivative(s, tau):
         q1, q2, qd1, qd2 = s
-        d11, d12, d22 = arm._inertia_terms(q2)
-        bias = np.array(arm._bias_terms(q1, q2, qd1, qd2))
+        d11, d12, d22 = arm.inertia_terms(q2)
+        bias = np.array(arm.bias_terms(q1, q2, qd1, qd2))
         qd = s[2:]
         tau_f = viscous * qd + coulomb * np.tanh(qd / friction.velocity_scale)
-        x, y, j11, j12, j21, j22 = arm._kinematics(q1, q2)
+        x, y, j11, j12, j21, j22 = arm.kinematics(q1, q2)
         jac = np.array([[j11, j12], [j21, j22]])
         tau_e = jac.T @ np.array(wall.contact_force(x, y))
         qdd = np.linalg.solve(np.array([[d11, d12], [d12, d22]]), tau - bias - tau_f - tau_e)

@@ -19,7 +19,7 @@
 #include <math.h>
 
 enum {
-  /* arm (TwoLinkArm._a1, _a2, _a3, _g1, _g2, l1, l2) */
+  /* arm (TwoLinkArm.a1, a2, a3, g1, g2, l1, l2) */
   K_A1, K_A2, K_A3, K_G1, K_G2, K_L1, K_L2,
   /* friction (viscous b, Coulomb c, per joint; velocity_scale) */
   K_B1, K_B2, K_C1, K_C2, K_VS,

@@ -10,13 +10,16 @@ what eq. (10) gives with the network outputs phi_p, phi_f:
     x, free      x'_e position + phi_f        ->  K (E + phi_f)             (eq. 10, V_f)
 """
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 import json
 import math
 
+from nnref.core.controller import ImpedanceGains
 from nnref.core.envelope import CorrectionEnvelope, DivergenceGuard, EnvelopeConfig
 from nnref.core.model import TwoLinkArm, TwoLinkParameters
 from nnref.core.network import NetworkConfig, NeuralNetwork
+from nnref.core.schema import check, param, section
+from nnref.core.timing import period_param
 
 MODES = ('learn', 'frozen', 'off')
 CONTACT_SIGNALS = ('force_error', 'force_rate', 'force_pd')
@@ -48,31 +51,21 @@ class TrainingSignalConfig:
     and are used when ``acceleration_terms`` is true. v_f in free space is multiplied by
     ``free_space_scale`` (default B / K = 100 / 2500): phi_f acts through K in free space but
     through B in contact, and the scale gives both phases the same learning-loop gain.
-    The gains default to the controller's published gains (the integrator knows them; the
-    controller does not know the network).
+    The gains M, B, K, m, b, k are the controller's published gains (``CompensatorConfig.gains``:
+    the integrator knows them; the controller does not know the network).
     """
 
-    position_mass: float = 1.0
-    position_damping: float = 20.0
-    position_stiffness: float = 100.0
-    force_mass: float = 1.0
-    force_damping: float = 100.0
-    free_space_stiffness: float = 2500.0
-    contact_signal: str = 'force_pd'
-    acceleration_terms: bool = True
-    free_space_scale: float = 0.04
-    rate_gain: float = 0.015
+    contact_signal: str = param('force_pd', 'v_f in contact: eq. (19), eq. (22) or both',
+                                choices=CONTACT_SIGNALS)
+    acceleration_terms: bool = param(True, 'include finite-difference acceleration errors in v')
+    free_space_scale: float = param(0.04, 'scale of v_f in free space', low=0.0, open_low=True,
+                                    high=1e9)
+    rate_gain: float = param(0.015, "gain of the force-rate term of 'force_pd'", unit='s',
+                             low=0.0, high=1e9)
 
     def __post_init__(self):
         """Validate the training-signal constants."""
-        if self.contact_signal not in CONTACT_SIGNALS:
-            raise ValueError(f'contact_signal must be one of {CONTACT_SIGNALS}, '
-                             f'got {self.contact_signal!r}')
-        for name in ('position_mass', 'force_mass', 'free_space_scale'):
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f'training-signal {name} must be > 0: {getattr(self, name)}')
-        if not self.rate_gain >= 0.0:
-            raise ValueError(f'training-signal rate_gain must be >= 0 s: {self.rate_gain}')
+        check(self)
 
 
 @dataclass(frozen=True)
@@ -83,18 +76,22 @@ class InputScaling:
                  (F_d - F_e) / force, eps / error, eps_dot / error_rate].
     """
 
-    position: float = 0.1
-    velocity: float = 0.2
-    acceleration: float = 0.5
-    force: float = 20.0
-    error: float = 0.005
-    error_rate: float = 0.05
+    position: float = param(0.1, 'input scale of y_d', unit='m', low=0.0, open_low=True,
+                            high=1e9)
+    velocity: float = param(0.2, 'input scale of yd_d', unit='m/s', low=0.0, open_low=True,
+                            high=1e9)
+    acceleration: float = param(0.5, 'input scale of ydd_d', unit='m/s^2', low=0.0,
+                                open_low=True, high=1e9)
+    force: float = param(20.0, 'input scale of F_d - F_e', unit='N', low=0.0, open_low=True,
+                         high=1e9)
+    error: float = param(0.005, 'input scale of eps', unit='m', low=0.0, open_low=True,
+                         high=1e9)
+    error_rate: float = param(0.05, 'input scale of eps_dot', unit='m/s', low=0.0,
+                              open_low=True, high=1e9)
 
     def __post_init__(self):
         """Validate the scales."""
-        for name in ('position', 'velocity', 'acceleration', 'force', 'error', 'error_rate'):
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f'input scale {name} must be > 0: {getattr(self, name)}')
+        check(self)
 
 
 @dataclass(frozen=True)
@@ -103,29 +100,31 @@ class CompensatorConfig:
 
     mode: 'learn' (learn online and compensate), 'frozen' (compensate with the current
         weights, no learning), 'off' (learning off: the raw trajectory passes unchanged).
+    gains: the sealed controller's published impedance gains (the training signal's M, B, K).
     contact_threshold: contact space when the measured F_x exceeds it [N]; set it to the
         sealed controller's published threshold.
-    kinematics: link data used for forward kinematics of the measured joint angles.
+    link_lengths: used for forward kinematics of the measured joint angles.
     envelope: bounds of phi and its rate, weight-norm bound and divergence fallback.
     """
 
-    mode: str = 'learn'
-    network: NetworkConfig = field(default_factory=NetworkConfig)
-    training: TrainingSignalConfig = field(default_factory=TrainingSignalConfig)
-    scaling: InputScaling = field(default_factory=InputScaling)
-    contact_threshold: float = 0.5
-    kinematics: TwoLinkParameters = field(default_factory=TwoLinkParameters)
-    period: float = 0.005
-    envelope: EnvelopeConfig = field(default_factory=EnvelopeConfig)
+    mode: str = param('learn', 'learn, frozen (no learning) or off (raw trajectory passes)',
+                      choices=MODES)
+    network: NetworkConfig = section(NetworkConfig, 'the network of eqs. (23)-(26)')
+    gains: ImpedanceGains = section(ImpedanceGains, "the controller's published gains")
+    training: TrainingSignalConfig = section(TrainingSignalConfig, 'training signals')
+    scaling: InputScaling = section(InputScaling, 'network input scales')
+    contact_threshold: float = param(0.5, 'contact space when the measured F_x exceeds it',
+                                     unit='N', low=0.0, high=1e9)
+    link_lengths: tuple = param((0.4, 0.4), 'link lengths for the forward kinematics of the '
+                                'measured joints', unit='m', low=1e-3, high=10.0)
+    period: float = period_param()
+    envelope: EnvelopeConfig = section(EnvelopeConfig, 'correction envelope (read-only)')
 
     def __post_init__(self):
         """Validate the configuration."""
-        if self.mode not in MODES:
-            raise ValueError(f'mode must be one of {MODES}, got {self.mode!r}')
+        check(self)
         if self.network.inputs != 6 or self.network.outputs != 2:
             raise ValueError('the compensator network has 6 inputs and 2 outputs')
-        if not self.period > 0.0:
-            raise ValueError(f'period must be > 0 s: {self.period}')
 
 
 class ReferenceCompensator:
@@ -135,7 +134,7 @@ class ReferenceCompensator:
         """Create the network with seeded initial weights."""
         self.config = config
         self.network = NeuralNetwork(config.network)
-        self._kin = TwoLinkArm(config.kinematics)
+        self._kin = TwoLinkArm(TwoLinkParameters(link_lengths=config.link_lengths))
         self._previous = None  # (eps_dot, E_dot, F_d - F_e) of the last step
         self.phi = (0.0, 0.0)  # (phi_p, phi_f)
         self.training_signal = (0.0, 0.0)
@@ -158,7 +157,7 @@ class ReferenceCompensator:
         q1, q2 = measurement.q
         qd1, qd2 = measurement.qd
         fx = measurement.force[0]
-        x, y, j11, j12, j21, j22 = self._kin._kinematics(q1, q2)
+        x, y, j11, j12, j21, j22 = self._kin.kinematics(q1, q2)
         vx = j11 * qd1 + j12 * qd2
         vy = j21 * qd1 + j22 * qd2
         eps, eps_dot = raw.y - y, raw.vy - vy
@@ -193,16 +192,16 @@ class ReferenceCompensator:
 
     def _training_signal(self, eps, eps_dot, big_e, big_e_dot, force_error, contact, f_d):
         """Return v = [v_position, v_force] of eqs. (19)-(22)."""
-        t = self.config.training
+        t, g = self.config.training, self.config.gains
         prev = self._previous
         use_acc = t.acceleration_terms and prev is not None
         inv_dt = 1.0 / self.config.period
-        v_p = (t.position_damping * eps_dot + t.position_stiffness * eps) / t.position_mass
+        v_p = (g.position_damping * eps_dot + g.position_stiffness * eps) / g.position_mass
         if use_acc:
             v_p += (eps_dot - prev[0]) * inv_dt
         if not contact:
-            v_f = (t.force_damping * big_e_dot + t.free_space_stiffness * big_e
-                   + f_d) / t.force_mass
+            v_f = (g.force_damping * big_e_dot + g.free_space_stiffness * big_e
+                   + f_d) / g.force_mass
             if use_acc:
                 v_f += (big_e_dot - prev[1]) * inv_dt
             v_f *= t.free_space_scale

@@ -8,12 +8,13 @@ only reach it by changing the reference it is given.
 Force-controlled direction: x (the wall normal). Position-controlled direction: y.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from nnref.core.model import TwoLinkArm, TwoLinkParameters
+from nnref.core.schema import check, param, section
 from nnref.core.supervisor import SafetyConfig, saturate
 
-NOMINAL_MODEL_KINDS = ('rigid_body', 'diagonal')
+NOMINAL_MODEL_KINDS = ('rigid_body', 'diagonal', 'identity')
 
 
 @dataclass(frozen=True)
@@ -25,49 +26,52 @@ class ImpedanceGains:
     Force direction (x): M = force_mass (m = 1), B = force_damping (b = 100); K = 0 in contact
     (eq. 6); in free space K = free_space_stiffness, which the paper does not give: the default
     2500 N/m/kg makes the free-space approach critically damped, b^2 = 4 m k.
+
+    These are the sealed controller's published gains: the controller runs with them, and the
+    compensator's training signal (eqs. 18-21) is written with the same values.
     """
 
-    position_mass: float = 1.0
-    position_damping: float = 20.0
-    position_stiffness: float = 100.0
-    force_mass: float = 1.0
-    force_damping: float = 100.0
-    free_space_stiffness: float = 2500.0
+    position_mass: float = param(1.0, 'M of eq. (10) in y', low=0.0, open_low=True, high=1e9)
+    position_damping: float = param(20.0, 'B of eq. (10) in y (k_d)', low=0.0, high=1e9)
+    position_stiffness: float = param(100.0, 'K of eq. (10) in y (k_p)', low=0.0, high=1e9)
+    force_mass: float = param(1.0, 'm of eq. (10) in x', low=0.0, open_low=True, high=1e9)
+    force_damping: float = param(100.0, 'b of eq. (10) in x', low=0.0, high=1e9)
+    free_space_stiffness: float = param(2500.0, 'k of eq. (10) in x, free space', low=0.0,
+                                        high=1e9)
 
     def __post_init__(self):
         """Validate the gains."""
-        for name in ('position_mass', 'force_mass'):
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f'{name} must be > 0: {getattr(self, name)}')
-        for name in ('position_damping', 'position_stiffness', 'force_damping',
-                     'free_space_stiffness'):
-            if not getattr(self, name) >= 0.0:
-                raise ValueError(f'{name} must be >= 0: {getattr(self, name)}')
+        check(self)
 
 
 @dataclass(frozen=True)
 class NominalModel:
     """The controller's own robot model D-hat, h-hat (never the plant object itself).
 
-    kind 'rigid_body': D-hat(q), h-hat(q, qd) of a two-link arm with the data ``rigid_body``
-        (exact when it equals the plant's data, 'scaled' when its masses differ).
-    kind 'diagonal': the 'robot dynamics unknown' guess: constant D-hat = diag(inertia),
-        h-hat = 0.
+    kind 'rigid_body': D-hat(q) = inertia_scale * D(q), h-hat(q, qd) = bias_scale * h(q, qd)
+        of a two-link arm with the data ``rigid_body`` (exact when it equals the plant's data and
+        both scales are 1; scaled masses scale D and h alike, the two scales separate them;
+        bias_scale = 0 is 'no Coriolis/gravity model').
+    kind 'diagonal': the 'robot dynamics unknown' guess: constant
+        D-hat = inertia_scale * diag(inertia), h-hat = 0.
+    kind 'identity': D-hat = inertia_scale * I, h-hat = 0 (no model at all).
     Kinematics (forward kinematics, J, Jdot) always use ``rigid_body.link_lengths``: a sealed
     industrial controller knows its kinematics even when it does not know its dynamics.
     """
 
-    kind: str = 'rigid_body'
-    rigid_body: TwoLinkParameters = field(default_factory=TwoLinkParameters)
-    inertia: tuple = (1.0, 0.3)
+    kind: str = param('rigid_body', 'nominal model family of D-hat, h-hat',
+                      choices=NOMINAL_MODEL_KINDS)
+    rigid_body: TwoLinkParameters = section(TwoLinkParameters, 'nominal model data')
+    inertia: tuple = param((1.0, 0.3), "constant diagonal D-hat of kind 'diagonal'",
+                           unit='kg m^2', low=0.0, open_low=True, high=1e9)
+    inertia_scale: float = param(1.0, 'factor on D-hat (every kind)', low=0.0, open_low=True,
+                                 high=1e3)
+    bias_scale: float = param(1.0, "factor on h-hat of kind 'rigid_body' (0: h-hat = 0)",
+                              low=0.0, high=1e3)
 
     def __post_init__(self):
         """Validate the model choice."""
-        if self.kind not in NOMINAL_MODEL_KINDS:
-            raise ValueError(f'nominal model kind must be one of {NOMINAL_MODEL_KINDS}, '
-                             f'got {self.kind!r}')
-        if len(self.inertia) != 2 or min(self.inertia) <= 0.0:
-            raise ValueError(f'diagonal inertia must be two numbers > 0: {self.inertia}')
+        check(self)
 
 
 @dataclass(frozen=True)
@@ -82,18 +86,17 @@ class ControllerConfig:
         around the law by ``nnref.core.supervisor.ControllerSupervisor``.
     """
 
-    gains: ImpedanceGains = field(default_factory=ImpedanceGains)
-    model: NominalModel = field(default_factory=NominalModel)
-    contact_threshold: float = 0.5
-    torque_limit: tuple = (200.0, 200.0)
-    safety: SafetyConfig = field(default_factory=SafetyConfig)
+    gains: ImpedanceGains = section(ImpedanceGains, 'impedance gains of eq. (10)')
+    model: NominalModel = section(NominalModel, "the controller's own model")
+    contact_threshold: float = param(0.5, 'contact space when the measured F_x exceeds it',
+                                     unit='N', low=0.0, high=1e9)
+    torque_limit: tuple = param((200.0, 200.0), 'per-joint torque saturation', unit='N m',
+                                low=0.0, open_low=True, high=1e9)
+    safety: SafetyConfig = section(SafetyConfig, 'safety limits (read-only)')
 
     def __post_init__(self):
         """Validate the configuration."""
-        if not self.contact_threshold >= 0.0:
-            raise ValueError(f'contact_threshold must be >= 0 N: {self.contact_threshold}')
-        if len(self.torque_limit) != 2 or min(self.torque_limit) <= 0.0:
-            raise ValueError(f'torque_limit must be two numbers > 0: {self.torque_limit}')
+        check(self)
 
 
 class ImpedanceController:
@@ -123,6 +126,11 @@ class ImpedanceController:
         self._inv_m = 1.0 / g.force_mass
         self._b = g.force_damping
         self._k_free = g.free_space_stiffness
+        m = config.model
+        self._rigid = m.kind == 'rigid_body'
+        self._inertia_scale, self._bias_scale = m.inertia_scale, m.bias_scale
+        diagonal = m.inertia if m.kind == 'diagonal' else (1.0, 1.0)
+        self._diagonal = (m.inertia_scale * diagonal[0], m.inertia_scale * diagonal[1])
         self.in_contact = False
         self.saturated = False
 
@@ -136,7 +144,7 @@ class ImpedanceController:
         qd1, qd2 = qd
         fx, fy = force
         model = self._model
-        x, y, j11, j12, j21, j22 = model._kinematics(q1, q2)
+        x, y, j11, j12, j21, j22 = model.kinematics(q1, q2)
         vx = j11 * qd1 + j12 * qd2
         vy = j21 * qd1 + j22 * qd2
         r = reference
@@ -150,17 +158,19 @@ class ImpedanceController:
             v_f = r.ax + self._inv_m * (desired_force + self._b * (r.vx - vx)
                                         + self._k_free * (r.x - x))
         # Joint acceleration command qdd = J^-1 (V - Jdot qd) (eq. 3).
-        jd1, jd2 = model._jdot_qd(q1, q2, qd1, qd2)
+        jd1, jd2 = model.jdot_qd(q1, q2, qd1, qd2)
         a1, a2 = v_f - jd1, v_p - jd2
         det = j11 * j22 - j12 * j21
         qdd1 = (j22 * a1 - j12 * a2) / det
         qdd2 = (j11 * a2 - j21 * a1) / det
         # tau = D-hat qdd + h-hat + J^T F_e (eq. 8 mapped to joint space).
-        if self.config.model.kind == 'rigid_body':
-            d11, d12, d22 = model._inertia_terms(q2)
-            h1, h2 = model._bias_terms(q1, q2, qd1, qd2)
+        if self._rigid:
+            d11, d12, d22 = model.inertia_terms(q2)
+            h1, h2 = model.bias_terms(q1, q2, qd1, qd2)
+            s, b = self._inertia_scale, self._bias_scale
+            d11, d12, d22, h1, h2 = s * d11, s * d12, s * d22, b * h1, b * h2
         else:
-            (d11, d22), d12, h1, h2 = self.config.model.inertia, 0.0, 0.0, 0.0
+            (d11, d22), d12, h1, h2 = self._diagonal, 0.0, 0.0, 0.0
         tau1 = d11 * qdd1 + d12 * qdd2 + h1 + j11 * fx + j21 * fy
         tau2 = d12 * qdd1 + d22 * qdd2 + h2 + j12 * fx + j22 * fy
         tau = saturate((tau1, tau2), self.config.torque_limit)

@@ -16,6 +16,8 @@ The defaults never bind a normal run (the compensated 20 s run stays below a ten
 from dataclasses import dataclass
 import math
 
+from nnref.core.schema import check, param
+
 FALLBACKS = ('last_good', 'pass_through')
 
 
@@ -29,21 +31,18 @@ class EnvelopeConfig:
     fallback: what a tripped guard does: 'last_good' weights, frozen, or 'pass_through'.
     """
 
-    max_correction: tuple = (0.1, 0.5)
-    max_rate: tuple = (0.025, 0.1)
-    max_weight_norm: float = 100.0
-    fallback: str = 'last_good'
+    max_correction: tuple = param((0.1, 0.5), 'bounds of |phi_p| [m] and |phi_f| [m or m/s]',
+                                  low=0.0, open_low=True, high=1e9)
+    max_rate: tuple = param((0.025, 0.1), 'largest change of phi_p, phi_f per control step',
+                            low=0.0, open_low=True, high=1e9)
+    max_weight_norm: float = param(100.0, 'weight norm above which the network has diverged',
+                                   low=0.0, open_low=True, high=1e9)
+    fallback: str = param('last_good', 'after divergence: last_good weights (frozen) or '
+                          'pass_through the raw trajectory', choices=FALLBACKS)
 
     def __post_init__(self):
         """Validate the bounds."""
-        if len(self.max_correction) != 2 or not min(self.max_correction) > 0.0:
-            raise ValueError(f'max_correction must be two numbers > 0: {self.max_correction}')
-        if len(self.max_rate) != 2 or not min(self.max_rate) > 0.0:
-            raise ValueError(f'max_rate must be two numbers > 0: {self.max_rate}')
-        if not self.max_weight_norm > 0.0:
-            raise ValueError(f'max_weight_norm must be > 0: {self.max_weight_norm}')
-        if self.fallback not in FALLBACKS:
-            raise ValueError(f'fallback must be one of {FALLBACKS}, got {self.fallback!r}')
+        check(self)
 
 
 class CorrectionEnvelope:

@@ -3,6 +3,8 @@
 from dataclasses import dataclass
 import math
 
+from nnref.core.schema import check, param
+
 
 @dataclass(frozen=True)
 class JointFriction:
@@ -21,18 +23,16 @@ class JointFriction:
 
     """
 
-    viscous: tuple = (0.0, 0.0)
-    coulomb: tuple = (0.0, 0.0)
-    velocity_scale: float = 0.01
+    viscous: tuple = param((0.0, 0.0), 'viscous joint friction per joint', unit='N m s/rad',
+                           low=0.0, high=1e9)
+    coulomb: tuple = param((0.0, 0.0), 'Coulomb joint friction per joint', unit='N m', low=0.0,
+                           high=1e9)
+    velocity_scale: float = param(0.01, 'Coulomb smoothing velocity', unit='rad/s', low=0.0,
+                                  open_low=True, high=1e9)
 
     def __post_init__(self):
         """Validate the friction coefficients."""
-        if len(self.viscous) != 2 or min(self.viscous) < 0.0:
-            raise ValueError(f'viscous friction must be two numbers >= 0: {self.viscous}')
-        if len(self.coulomb) != 2 or min(self.coulomb) < 0.0:
-            raise ValueError(f'coulomb friction must be two numbers >= 0: {self.coulomb}')
-        if not self.velocity_scale > 0.0:
-            raise ValueError(f'velocity_scale must be > 0: {self.velocity_scale}')
+        check(self)
 
     def torque(self, qd1, qd2):
         """Return the friction torques (tau_f1, tau_f2) opposing the joint velocities."""

@@ -6,14 +6,18 @@ quantities are SI: rad, rad/s, m, kg, N, N·m.
 
 The model data (``TwoLinkParameters``) is constant; the per-step state (q, qd) is passed in,
 as in Pinocchio's model/data split. Every textbook function returns numpy arrays; the hot
-simulation path calls the scalar kernels (``_inertia_terms`` and friends) that the textbook
-functions are built on, so each formula is written exactly once.
+simulation path calls the scalar kernels that the textbook
+functions are built on (``inertia_terms``, ``bias_terms``, ``kinematics``, ``jdot_qd``: the
+public scalar kernels that the plant, the controller and the compensator call), so each formula
+is written exactly once.
 """
 
 from dataclasses import dataclass
 import math
 
 import numpy as np
+
+from nnref.core.schema import check, param
 
 MASS_MODELS = ('rod', 'point')
 
@@ -32,21 +36,16 @@ class TwoLinkParameters:
 
     """
 
-    link_lengths: tuple = (0.4, 0.4)
-    link_masses: tuple = (5.0, 5.0)
-    mass_model: str = 'rod'
-    gravity: float = 0.0
+    link_lengths: tuple = param((0.4, 0.4), 'link lengths', unit='m', low=1e-3, high=10.0)
+    link_masses: tuple = param((5.0, 5.0), 'link masses', unit='kg', low=0.0, open_low=True,
+                               high=1e4)
+    mass_model: str = param('rod', 'mass distribution of the links', choices=MASS_MODELS)
+    gravity: float = param(0.0, 'gravity along -y (0: horizontal plane)', unit='m/s^2', low=0.0,
+                           high=100.0)
 
     def __post_init__(self):
         """Validate the model data."""
-        if self.mass_model not in MASS_MODELS:
-            raise ValueError(f'mass_model must be one of {MASS_MODELS}, got {self.mass_model!r}')
-        if len(self.link_lengths) != 2 or min(self.link_lengths) <= 0.0:
-            raise ValueError(f'link_lengths must be two positive numbers: {self.link_lengths}')
-        if len(self.link_masses) != 2 or min(self.link_masses) <= 0.0:
-            raise ValueError(f'link_masses must be two positive numbers: {self.link_masses}')
-        if self.gravity < 0.0:
-            raise ValueError(f'gravity is a magnitude along -y and must be >= 0: {self.gravity}')
+        check(self)
 
     @property
     def com_distances(self):
@@ -72,29 +71,30 @@ class TwoLinkArm:
         (m1, m2), (l1, l2) = params.link_masses, params.link_lengths
         (lc1, lc2), (i1, i2) = params.com_distances, params.com_inertias
         self.l1, self.l2 = l1, l2
-        # D11 = a1 + 2 a2 cos q2, D12 = a3 + a2 cos q2, D22 = a3.
-        self._a1 = i1 + m1 * lc1 * lc1 + i2 + m2 * (l1 * l1 + lc2 * lc2)
-        self._a2 = m2 * l1 * lc2
-        self._a3 = i2 + m2 * lc2 * lc2
-        self._g1 = (m1 * lc1 + m2 * l1) * params.gravity
-        self._g2 = m2 * lc2 * params.gravity
+        # The inertial groupings: D11 = a1 + 2 a2 cos q2, D12 = a3 + a2 cos q2, D22 = a3;
+        # gravity torques G1 = g1 cos q1 + g2 cos(q1 + q2), G2 = g2 cos(q1 + q2).
+        self.a1 = i1 + m1 * lc1 * lc1 + i2 + m2 * (l1 * l1 + lc2 * lc2)
+        self.a2 = m2 * l1 * lc2
+        self.a3 = i2 + m2 * lc2 * lc2
+        self.g1 = (m1 * lc1 + m2 * l1) * params.gravity
+        self.g2 = m2 * lc2 * params.gravity
 
     # --- scalar kernels (hot path) -------------------------------------------------------
 
-    def _inertia_terms(self, q2):
+    def inertia_terms(self, q2):
         """Return (D11, D12, D22) of the symmetric mass matrix at elbow angle q2."""
-        a2c = self._a2 * math.cos(q2)
-        return self._a1 + 2.0 * a2c, self._a3 + a2c, self._a3
+        a2c = self.a2 * math.cos(q2)
+        return self.a1 + 2.0 * a2c, self.a3 + a2c, self.a3
 
-    def _bias_terms(self, q1, q2, qd1, qd2):
+    def bias_terms(self, q1, q2, qd1, qd2):
         """Return h = C(q, qd) qd + G(q) (eq. 2) as two scalars."""
-        a2s = self._a2 * math.sin(q2)
+        a2s = self.a2 * math.sin(q2)
         c12 = math.cos(q1 + q2)
-        h1 = -a2s * (2.0 * qd1 * qd2 + qd2 * qd2) + self._g1 * math.cos(q1) + self._g2 * c12
-        h2 = a2s * qd1 * qd1 + self._g2 * c12
+        h1 = -a2s * (2.0 * qd1 * qd2 + qd2 * qd2) + self.g1 * math.cos(q1) + self.g2 * c12
+        h2 = a2s * qd1 * qd1 + self.g2 * c12
         return h1, h2
 
-    def _kinematics(self, q1, q2):
+    def kinematics(self, q1, q2):
         """Return (x, y, J11, J12, J21, J22) of the tool point."""
         s1, c1 = math.sin(q1), math.cos(q1)
         s12, c12 = math.sin(q1 + q2), math.cos(q1 + q2)
@@ -102,7 +102,7 @@ class TwoLinkArm:
         return (l1 * c1 + l2 * c12, l1 * s1 + l2 * s12,
                 -l1 * s1 - l2 * s12, -l2 * s12, l1 * c1 + l2 * c12, l2 * c12)
 
-    def _jdot_qd(self, q1, q2, qd1, qd2):
+    def jdot_qd(self, q1, q2, qd1, qd2):
         """Return the product Jdot(q, qd) qd (the velocity term of eq. 3) as two scalars."""
         s1, c1 = math.sin(q1), math.cos(q1)
         s12, c12 = math.sin(q1 + q2), math.cos(q1 + q2)
@@ -115,30 +115,30 @@ class TwoLinkArm:
 
     def mass_matrix(self, q):
         """Return the 2x2 inertia matrix D(q) of eq. (1) [kg m^2]."""
-        d11, d12, d22 = self._inertia_terms(q[1])
+        d11, d12, d22 = self.inertia_terms(q[1])
         return np.array([[d11, d12], [d12, d22]])
 
     def coriolis(self, q, qd):
         """Return the Coriolis/centrifugal torque vector C(q, qd) qd of eq. (1), shape (2,)."""
-        a2s = self._a2 * math.sin(q[1])
+        a2s = self.a2 * math.sin(q[1])
         return np.array([-a2s * (2.0 * qd[0] * qd[1] + qd[1] * qd[1]), a2s * qd[0] * qd[0]])
 
     def gravity(self, q):
         """Return the gravity torque vector G(q) of eq. (1) [N·m], shape (2,)."""
         c12 = math.cos(q[0] + q[1])
-        return np.array([self._g1 * math.cos(q[0]) + self._g2 * c12, self._g2 * c12])
+        return np.array([self.g1 * math.cos(q[0]) + self.g2 * c12, self.g2 * c12])
 
     def bias(self, q, qd):
         """Return h = C(q, qd) qd + G(q) of eq. (2), shape (2,)."""
-        return np.array(self._bias_terms(q[0], q[1], qd[0], qd[1]))
+        return np.array(self.bias_terms(q[0], q[1], qd[0], qd[1]))
 
     def forward_kinematics(self, q):
         """Return the tool position X = [x, y] [m] in the base frame, shape (2,)."""
-        return np.array(self._kinematics(q[0], q[1])[:2])
+        return np.array(self.kinematics(q[0], q[1])[:2])
 
     def jacobian(self, q):
         """Return the 2x2 Jacobian J(q) with Xdot = J qd."""
-        _, _, j11, j12, j21, j22 = self._kinematics(q[0], q[1])
+        _, _, j11, j12, j21, j22 = self.kinematics(q[0], q[1])
         return np.array([[j11, j12], [j21, j22]])
 
     def jacobian_dot(self, q, qd):
@@ -152,12 +152,12 @@ class TwoLinkArm:
 
     def kinetic_energy(self, q, qd):
         """Return T = qd^T D(q) qd / 2 [J]."""
-        d11, d12, d22 = self._inertia_terms(q[1])
+        d11, d12, d22 = self.inertia_terms(q[1])
         return 0.5 * (d11 * qd[0] * qd[0] + 2.0 * d12 * qd[0] * qd[1] + d22 * qd[1] * qd[1])
 
     def potential_energy(self, q):
         """Return the gravitational potential energy relative to y = 0 [J]."""
-        return self._g1 * math.sin(q[0]) + self._g2 * math.sin(q[0] + q[1])
+        return self.g1 * math.sin(q[0]) + self.g2 * math.sin(q[0] + q[1])
 
     def inverse_kinematics(self, x, y, elbow=1.0):
         """Return joint angles (q1, q2) that place the tool at (x, y).

@@ -6,6 +6,7 @@ from operator import mul
 import random
 
 from nnref.core.kernels import choose
+from nnref.core.schema import check, param
 
 try:
     from nnref.core import _network
@@ -31,25 +32,21 @@ class NetworkConfig:
     seed: seed of the weight initialization.
     """
 
-    inputs: int = 6
-    hidden: int = 6
-    outputs: int = 2
-    learning_rates: tuple = (1e-3, 7e-4)
-    momentum: float = 0.9
-    init_scale: float = 0.03
-    seed: int = 1
+    inputs: int = param(6, 'network inputs (without the bias input)', low=1, high=256)
+    hidden: int = param(6, 'hidden units (paper: 6)', low=1, high=256)
+    outputs: int = param(2, 'linear outputs', low=1, high=256)
+    learning_rates: tuple = param((1e-3, 7e-4), 'eta per output [phi_p, phi_f] (eq. 25)',
+                                  low=0.0, high=1e9, length=None)
+    momentum: float = param(0.9, 'alpha of eq. (25)', low=0.0, high=1.0, open_high=True)
+    init_scale: float = param(0.03, 'initial weights uniform in [-s, s]', low=0.0, high=100.0)
+    seed: int = param(1, 'seed of the initial weights', low=0, high=2**31 - 1)
 
     def __post_init__(self):
         """Validate the shape and learning constants."""
-        for name in ('inputs', 'hidden', 'outputs'):
-            if getattr(self, name) < 1:
-                raise ValueError(f'network size {name} must be >= 1: {getattr(self, name)}')
-        if len(self.learning_rates) != self.outputs or min(self.learning_rates) < 0.0:
-            raise ValueError(f'need {self.outputs} learning rates >= 0: {self.learning_rates}')
-        if not 0.0 <= self.momentum < 1.0:
-            raise ValueError(f'momentum must be in [0, 1): {self.momentum}')
-        if not self.init_scale >= 0.0:
-            raise ValueError(f'init_scale must be >= 0: {self.init_scale}')
+        check(self)
+        if len(self.learning_rates) != self.outputs:
+            raise ValueError(f'NetworkConfig.learning_rates needs {self.outputs} values (one per '
+                             f'output), got {len(self.learning_rates)}')
 
 
 class NeuralNetwork:

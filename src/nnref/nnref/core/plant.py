@@ -1,6 +1,6 @@
 """The real robot: two-link arm, joint friction, wall and force sensor (eqs. 1-2)."""
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 
 import numpy as np
@@ -8,13 +8,34 @@ import numpy as np
 from nnref.core.friction import JointFriction
 from nnref.core.kernels import choose
 from nnref.core.model import TwoLinkArm, TwoLinkParameters
+from nnref.core.schema import check, param, section
 from nnref.core.signals import Measurement
+from nnref.core.timing import period_param
 from nnref.core.wall import PROFILES, Wall
 
 try:
     from nnref.core import _rk4
 except ImportError:  # a source tree that was never built (colcon build compiles _rk4.c)
     _rk4 = None
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """The force/torque sensor: F_read = F_e + bias + noise, noise ~ N(0, force_noise_std^2).
+
+    The noise is drawn per axis and step from a generator seeded with ``seed``, so a run with
+    noise is repeatable bit for bit.
+    """
+
+    force_noise_std: float = param(0.0, 'F/T sensor noise standard deviation per axis', unit='N',
+                                   low=0.0, high=1e3)
+    force_bias: tuple = param((0.0, 0.0), 'F/T sensor bias (x, y)', unit='N', low=-1e3,
+                              high=1e3)
+    seed: int = param(0, 'seed of the sensor noise', low=0, high=2**31 - 1)
+
+    def __post_init__(self):
+        """Validate the sensor data."""
+        check(self)
 
 
 @dataclass(frozen=True)
@@ -26,33 +47,27 @@ class PlantConfig:
     arm: the true rigid-body model data.
     friction: the true joint friction.
     wall: the environment.
+    sensor: the force/torque sensor (noise, bias).
     period: control period; the torque is held constant over it (zero-order hold) [s].
     substeps: RK4 sub-steps per control period.
     initial_position: tool position (x, y) at t = 0 [m], at rest.
     elbow: sign of q2 of the initial configuration.
-    force_noise_std: standard deviation of the force-sensor noise per axis [N]; 0 = none.
-    seed: seed of the sensor-noise generator.
 
     """
 
-    arm: TwoLinkParameters = field(default_factory=TwoLinkParameters)
-    friction: JointFriction = field(default_factory=JointFriction)
-    wall: Wall = field(default_factory=Wall)
-    period: float = 0.005
-    substeps: int = 10
-    initial_position: tuple = (0.48, 0.0)
-    elbow: float = 1.0
-    force_noise_std: float = 0.0
-    seed: int = 0
+    arm: TwoLinkParameters = section(TwoLinkParameters, 'the true arm')
+    friction: JointFriction = section(JointFriction, 'the true joint friction')
+    wall: Wall = section(Wall, 'the environment')
+    sensor: SensorConfig = section(SensorConfig, 'the force/torque sensor')
+    period: float = period_param()
+    substeps: int = param(10, 'RK4 sub-steps per control period', low=1, high=10000)
+    initial_position: tuple = param((0.48, 0.0), 'tool position at t = 0, at rest', unit='m',
+                                    low=-10.0, high=10.0)
+    elbow: float = param(1.0, 'sign of q2 of the initial configuration', low=-1.0, high=1.0)
 
     def __post_init__(self):
         """Validate the plant configuration."""
-        if not self.period > 0.0:
-            raise ValueError(f'period must be > 0 s: {self.period}')
-        if int(self.substeps) != self.substeps or self.substeps < 1:
-            raise ValueError(f'substeps must be an integer >= 1: {self.substeps}')
-        if self.force_noise_std < 0.0:
-            raise ValueError(f'force_noise_std must be >= 0 N: {self.force_noise_std}')
+        check(self)
 
 
 class Plant:
@@ -79,7 +94,7 @@ class Plant:
         self._accelerations = _dynamics(self.arm, self.friction, self.wall)
         self._constants = kernel_constants(self.arm, self.friction, self.wall, self._h,
                                            self._substeps)
-        self._rng = np.random.default_rng(config.seed)
+        self._rng = np.random.default_rng(config.sensor.seed)
         self.reset()
 
     def reset(self):
@@ -89,7 +104,7 @@ class Plant:
         self.state = (q1, q2, 0.0, 0.0)
         self.step_index = 0
         self.applied_torque = (0.0, 0.0)
-        self._rng = np.random.default_rng(self.config.seed)
+        self._rng = np.random.default_rng(self.config.sensor.seed)
 
     @property
     def time(self):
@@ -143,15 +158,18 @@ class Plant:
     def true_contact_force(self):
         """Return the noise-free contact force (F_x, F_y) at the current state [N]."""
         q1, q2 = self.state[0], self.state[1]
-        x, y = self.arm._kinematics(q1, q2)[:2]
+        x, y = self.arm.kinematics(q1, q2)[:2]
         return self.wall.contact_force(x, y)
 
     def measure(self):
-        """Return the sensor readings at the current step (force with optional noise)."""
+        """Return the sensor readings at the current step (force with bias and noise)."""
         fx, fy = self.true_contact_force()
-        std = self.config.force_noise_std
-        if std > 0.0:
-            nx, ny = self._rng.normal(0.0, std, 2)
+        sensor = self.config.sensor
+        bx, by = sensor.force_bias
+        if bx != 0.0 or by != 0.0:
+            fx, fy = fx + bx, fy + by
+        if sensor.force_noise_std > 0.0:
+            nx, ny = self._rng.normal(0.0, sensor.force_noise_std, 2)
             fx, fy = fx + float(nx), fy + float(ny)
         q1, q2, qd1, qd2 = self.state
         return Measurement(self.time, (q1, q2), (qd1, qd2), (fx, fy), self.applied_torque)
@@ -159,7 +177,7 @@ class Plant:
     def energy(self):
         """Return kinetic + gravitational + elastic wall energy [J] (for conservation tests)."""
         q1, q2, qd1, qd2 = self.state
-        x, y = self.arm._kinematics(q1, q2)[:2]
+        x, y = self.arm.kinematics(q1, q2)[:2]
         return (self.arm.kinetic_energy((q1, q2), (qd1, qd2))
                 + self.arm.potential_energy((q1, q2)) + self.wall.potential_energy(x, y))
 
@@ -167,7 +185,7 @@ class Plant:
 def kernel_constants(arm, friction, wall, h, substeps):
     """Return the constants tuple of ``_rk4.step`` (its order: the enum in ``_rk4.c``)."""
     (b1, b2), (c1, c2) = friction.viscous, friction.coulomb
-    values = (arm._a1, arm._a2, arm._a3, arm._g1, arm._g2, arm.l1, arm.l2,
+    values = (arm.a1, arm.a2, arm.a3, arm.g1, arm.g2, arm.l1, arm.l2,
               b1, b2, c1, c2, friction.velocity_scale,
               PROFILES.index(wall.profile), wall.position, wall.stiffness, wall.slope,
               wall.amplitude, wall.wavelength, h, substeps)
@@ -177,14 +195,14 @@ def kernel_constants(arm, friction, wall, h, substeps):
 def _dynamics(arm, friction, wall):
     """Return accelerations(q1, q2, qd1, qd2, tau1, tau2) -> (qdd1, qdd2) of eqs. (1)-(2).
 
-    The hot path of ``Plant.step``: the arm's scalar kernels (``_inertia_terms``,
-    ``_bias_terms``, ``_kinematics``), the friction torque and the wall's contact force
+    The hot path of ``Plant.step``: the arm's scalar kernels (``inertia_terms``,
+    ``bias_terms``, ``kinematics``), the friction torque and the wall's contact force
     inlined, with their constants bound once and the shared sines and cosines computed once.
     Every expression keeps the operation order of the kernels it inlines, so the result is
     bit for bit that of composing them (tests/core compare the two).
     """
     sin, cos, tanh = math.sin, math.cos, math.tanh
-    k1, k2, k3, g1, g2 = arm._a1, arm._a2, arm._a3, arm._g1, arm._g2
+    k1, k2, k3, g1, g2 = arm.a1, arm.a2, arm.a3, arm.g1, arm.g2
     l1, l2 = arm.l1, arm.l2
     neg_l1, neg_l2 = -l1, -l2
     (b1, b2), (c1, c2), vs = friction.viscous, friction.coulomb, friction.velocity_scale

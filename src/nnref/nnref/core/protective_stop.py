@@ -20,6 +20,8 @@ restarted (a protective stop needs an operator); the torque is still saturated p
 from dataclasses import dataclass
 import math
 
+from nnref.core.schema import check, param
+
 
 @dataclass(frozen=True)
 class ProtectiveStopConfig:
@@ -31,20 +33,20 @@ class ProtectiveStopConfig:
     retreat: distance [m] the hold point is moved back against the measured force.
     """
 
-    force_limit: float = 100.0
-    speed_limit: float = 1.0
-    hold_stiffness: float = 1000.0
-    hold_damping: float = 100.0
-    retreat: float = 0.01
+    force_limit: float = param(100.0, 'protective stop when |F_e| exceeds it', unit='N',
+                               low=1e-3, high=1000.0)
+    speed_limit: float = param(1.0, 'protective stop when the tool speed exceeds it',
+                               unit='m/s', low=1e-6, high=100.0)
+    hold_stiffness: float = param(1000.0, 'Cartesian hold stiffness after a protective stop',
+                                  unit='N/m', low=0.0, high=1e9)
+    hold_damping: float = param(100.0, 'Cartesian hold damping after a protective stop',
+                                unit='N s/m', low=0.0, high=1e9)
+    retreat: float = param(0.01, 'hold point set back against the force', unit='m', low=0.0,
+                           high=0.1)
 
     def __post_init__(self):
         """Validate the limit and the gains."""
-        if not (self.force_limit > 0.0 and self.speed_limit > 0.0):
-            raise ValueError(f'force_limit and speed_limit must be > 0: {self.force_limit}, '
-                             f'{self.speed_limit}')
-        for name in ('hold_stiffness', 'hold_damping', 'retreat'):
-            if not getattr(self, name) >= 0.0:
-                raise ValueError(f'{name} must be >= 0: {getattr(self, name)}')
+        check(self)
 
 
 class ProtectiveStop:

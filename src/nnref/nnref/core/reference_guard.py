@@ -23,6 +23,7 @@ holding; it recovers after ``recovery_steps`` consecutive fresh references when 
 from dataclasses import dataclass
 import math
 
+from nnref.core.schema import check, param
 from nnref.core.signals import ReferencePoint
 
 REJECTION_REASONS = ('frame', 'non_finite', 'workspace', 'limits', 'rate', 'offset', 'stale',
@@ -52,35 +53,41 @@ class ReferenceGuardConfig:
         wound-up correction, a hostile point) from slamming the tool at the wall.
     """
 
-    frame_id: str = 'base_link'
-    max_missed_steps: int = 10
-    recovery: str = 'auto'
-    recovery_steps: int = 1
-    max_step: float = 0.05
-    workspace_radius: tuple = (0.05, 0.79)
-    workspace_box: tuple = (-0.8, 0.8, -0.8, 0.8)
-    max_velocity: float = 5.0
-    max_acceleration: float = 100.0
-    max_lead_steps: int = 20
-    max_offset: float = 0.15
+    frame_id: str = param('base_link', 'frame every reference must be given in')
+    max_missed_steps: int = param(10, "consecutive steps without a valid reference before "
+                                  "'reference lost' latches", low=1, high=100000)
+    recovery: str = param('auto', "after 'reference lost': auto (follow fresh references "
+                          'again) or latch (hold until restart)', choices=RECOVERY_MODES)
+    recovery_steps: int = param(1, "consecutive fresh references that end 'reference lost' "
+                                '(recovery auto)', low=1, high=100000)
+    max_step: float = param(0.05, 'largest reference position change per elapsed control step',
+                            unit='m', low=0.0, open_low=True, high=1e9)
+    workspace_radius: tuple = param((0.05, 0.79), 'admissible annulus [r_min, r_max] around '
+                                    'the base', unit='m', low=0.0, high=1e9)
+    workspace_box: tuple = param((-0.8, 0.8, -0.8, 0.8), 'admissible box [x_min, x_max, y_min, '
+                                 'y_max]', unit='m', low=-1e9, high=1e9)
+    max_velocity: float = param(5.0, 'largest reference speed', unit='m/s', low=0.0,
+                                open_low=True, high=1e9)
+    max_acceleration: float = param(100.0, 'largest reference acceleration', unit='m/s^2',
+                                    low=0.0, open_low=True, high=1e9)
+    max_lead_steps: int = param(20, 'references stamped more steps ahead of the sensor data '
+                                'are rejected', low=0, high=100000)
+    max_offset: float = param(0.15, 'references farther than this from the measured tool '
+                              'position are rejected', unit='m', low=0.0, open_low=True,
+                              high=1e9)
 
     def __post_init__(self):
         """Validate the limits."""
-        if self.recovery not in RECOVERY_MODES:
-            raise ValueError(f'recovery must be one of {RECOVERY_MODES}, got {self.recovery!r}')
-        if self.max_missed_steps < 1 or self.recovery_steps < 1 or self.max_lead_steps < 0:
-            raise ValueError('max_missed_steps and recovery_steps must be >= 1, '
-                             'max_lead_steps >= 0')
+        check(self)
+        if not self.frame_id:
+            raise ValueError('ReferenceGuardConfig.frame_id must not be empty')
         r_min, r_max = self.workspace_radius
-        if not 0.0 <= r_min < r_max:
-            raise ValueError(f'workspace_radius needs 0 <= r_min < r_max: {self.workspace_radius}')
+        if not r_min < r_max:
+            raise ValueError(f'workspace_radius needs r_min < r_max: {self.workspace_radius}')
         x0, x1, y0, y1 = self.workspace_box
         if not (x0 < x1 and y0 < y1):
             raise ValueError(f'workspace_box needs x_min < x_max, y_min < y_max: '
                              f'{self.workspace_box}')
-        for name in ('max_step', 'max_velocity', 'max_acceleration', 'max_offset'):
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f'{name} must be > 0: {getattr(self, name)}')
 
 
 def _finite(point):

@@ -10,9 +10,17 @@ k at t_k = k * period runs in exactly the order the graph does:
    computes tau_k from the measurement and the reference it chose (hold on a miss, protective
    stop on excessive force), exactly as the controller node does;
 5. the plant integrates tau_k over [t_k, t_{k+1}].
+
+With a reference latency of d > 0 steps (``Scenario.latency``) the reference produced in step
+3 reaches the controller d steps later: the reference used at step k was computed from the
+measurement and the task point of step k - d, and the controller takes the newest reference
+that has arrived (as in real-time mode, where the compensator answers a joint state after the
+controller has already used it).
 """
 
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, field, fields
+from typing import Optional
 
 import numpy as np
 
@@ -30,13 +38,46 @@ def reference_array(r):
 
 
 @dataclass
+class RunOutcome:
+    """What happened in a closed-loop run besides its time series (times in s of sim time).
+
+    divergence_trips: times at which the compensator's divergence guard tripped;
+    divergence_reason: the guard's reason ('' when it never tripped);
+    stopped_at, stop_reason: when and why the protective stop latched (None, '' if never);
+    rejections: references rejected by the controller's guard, by reason;
+    references_held: control steps that used a held reference; reference_lost_events: times
+    'reference lost' latched; corrections_clamped, correction_rate_clamped: the compensator's
+    envelope; torque_saturations: steps with a saturated torque;
+    first_contact: first time the true contact force exceeded the controller's contact
+    threshold (None: never); contact_losses: drops of the true contact force back below the
+    threshold after that.
+    """
+
+    divergence_trips: list = field(default_factory=list)
+    divergence_reason: str = ''
+    stopped_at: Optional[float] = None
+    stop_reason: str = ''
+    rejections: dict = field(default_factory=dict)
+    references_held: int = 0
+    reference_lost_events: int = 0
+    corrections_clamped: int = 0
+    correction_rate_clamped: int = 0
+    torque_saturations: int = 0
+    first_contact: Optional[float] = None
+    contact_losses: int = 0
+
+
+@dataclass
 class SimulationResult:
     """Time series of a closed-loop run, one row per control step k (arrays, SI units).
 
-    t (N,), q (N, 2), qd (N, 2), force (N, 2) measured F_e, tool (N, 2) true tool position,
-    desired (N, 6) raw task reference [x, y, vx, vy, ax, ay], reference (N, 6) what the
-    controller got, desired_force (N,), tau (N, 2) commanded torque, phi (N, 2)
-    [phi_p, phi_f], contact (N,) the controller's contact decision.
+    t (N,), q (N, 2), qd (N, 2), force (N, 2) the sensor's F_e, tool (N, 2) true tool position,
+    desired (N, 6) raw task reference [x, y, vx, vy, ax, ay], reference (N, 6) the reference
+    published for step k (the compensator's output, or the task; what the reference topic
+    carries; the controller may reject or delay it), desired_force (N,), tau (N, 2) commanded
+    torque, phi (N, 2) [phi_p, phi_f], contact (N,) the controller's contact decision;
+    true_force (N, 2) the noise-free contact force and outcome (``RunOutcome``), where known
+    (a recorded graph run has neither).
     """
 
     t: np.ndarray
@@ -50,6 +91,27 @@ class SimulationResult:
     tau: np.ndarray
     phi: np.ndarray
     contact: np.ndarray
+    true_force: Optional[np.ndarray] = None
+    outcome: Optional[RunOutcome] = None
+
+    WIDTHS = {'t': 1, 'q': 2, 'qd': 2, 'force': 2, 'tool': 2, 'desired': 6, 'reference': 6,
+              'desired_force': 1, 'tau': 2, 'phi': 2, 'contact': 1, 'true_force': 2}
+    """Columns per series in a row of ``from_rows``."""
+
+    @classmethod
+    def from_rows(cls, rows, names, **extra):
+        """Build a result from rows that hold the series ``names`` in order, flattened."""
+        a = np.array(rows, dtype=float).reshape(len(rows), -1)
+        series, column = {}, 0
+        for name in names:
+            width = cls.WIDTHS[name]
+            series[name] = a[:, column] if width == 1 else a[:, column:column + width]
+            column += width
+        series['contact'] = series['contact'].astype(bool)
+        return cls(**series, **extra)
+
+
+SERIES = tuple(f.name for f in fields(SimulationResult) if f.name != 'outcome')
 
 
 class ClosedLoop:
@@ -67,10 +129,13 @@ class ClosedLoop:
         self.plant = Plant(scenario.plant, kernel=plant_kernel)
         self.task = TaskTrajectory(scenario.task)
         self.controller = ImpedanceController(scenario.controller)
-        self.supervisor = ControllerSupervisor(scenario.controller, self.controller)
+        self.supervisor = ControllerSupervisor(scenario.controller, self.controller,
+                                               latest=scenario.latency > 0)
         self.compensator = (ReferenceCompensator(scenario.compensator)
                             if scenario.compensator is not None else None)
         self.reference_fault = reference_fault
+        self.published = None  # the reference produced in the last step
+        self._in_flight = deque()  # (step, reference) produced, not yet at the controller
 
     def step(self):
         """Run one control step; return (measurement, desired, reference, F_d, tau).
@@ -83,10 +148,18 @@ class ClosedLoop:
         f_d = self.task.desired_force(m.t)
         reference = (self.compensator.step(m, desired, f_d)
                      if self.compensator is not None else desired)
-        sent = reference if self.reference_fault is None else self.reference_fault(k, reference)
+        self.published = reference
+        stamp = k
+        if self.scenario.latency:
+            self._in_flight.append((k, reference))
+            stamp, reference = (self._in_flight.popleft()
+                                if len(self._in_flight) > self.scenario.latency else (k, None))
+        sent = reference
+        if reference is not None and self.reference_fault is not None:
+            sent = self.reference_fault(stamp, reference)
         if sent is not None:
             frame, point = sent if isinstance(sent, tuple) else ('base_link', sent)
-            self.supervisor.offer(k, frame, point, k_now=k, k_done=k - 1)
+            self.supervisor.offer(stamp, frame, point, k_now=k, k_done=k - 1)
         tau = self.supervisor.step(k, m.q, m.qd, m.force, f_d)
         if tau is None:  # nothing valid ever arrived: the node would not command either
             tau = (0.0, 0.0)
@@ -99,16 +172,46 @@ def simulate(scenario, duration=5.0, plant_kernel='auto'):
     """Run ``scenario`` for ``duration`` seconds of sim time and return a SimulationResult."""
     loop = ClosedLoop(scenario, plant_kernel=plant_kernel)
     n = int(round(duration / scenario.plant.period))
+    kinematics = loop.plant.arm.kinematics
+    threshold = scenario.controller.contact_threshold
+    outcome = RunOutcome()
+    trips, in_contact = 0, False
     rows = []
     for _ in range(n):
-        m, desired, reference, f_d, tau = loop.step()
-        x, y = loop.plant.arm._kinematics(m.q[0], m.q[1])[:2]
-        phi = loop.compensator.phi if loop.compensator is not None else (0.0, 0.0)
+        true_force = loop.plant.true_contact_force()
+        m, desired, _, f_d, tau = loop.step()
+        reference = loop.published
+        x, y = kinematics(m.q[0], m.q[1])[:2]
+        phi = (0.0, 0.0)
+        if loop.compensator is not None:
+            phi = loop.compensator.phi
+            if loop.compensator.guard.trip_count != trips:
+                trips = loop.compensator.guard.trip_count
+                outcome.divergence_trips.append(m.t)
+        touching = true_force[0] > threshold
+        if touching and outcome.first_contact is None:
+            outcome.first_contact = m.t
+        elif in_contact and not touching:
+            outcome.contact_losses += 1
+        in_contact = touching
         rows.append((m.t, *m.q, *m.qd, *m.force, x, y, *reference_array(desired),
                      *reference_array(reference), f_d, *tau, *phi,
-                     float(loop.controller.in_contact)))
-    a = np.array(rows, dtype=float).reshape(n, 27)
-    return SimulationResult(t=a[:, 0], q=a[:, 1:3], qd=a[:, 3:5], force=a[:, 5:7],
-                            tool=a[:, 7:9], desired=a[:, 9:15], reference=a[:, 15:21],
-                            desired_force=a[:, 21], tau=a[:, 22:24], phi=a[:, 24:26],
-                            contact=a[:, 26].astype(bool))
+                     float(loop.controller.in_contact), *true_force))
+    _summarize(loop, outcome)
+    return SimulationResult.from_rows(rows, SERIES, outcome=outcome)
+
+
+def _summarize(loop, outcome):
+    """Copy the counters of the loop's safety objects into ``outcome``."""
+    sup, period = loop.supervisor, loop.scenario.plant.period
+    if sup.stop.latched:
+        outcome.stopped_at, outcome.stop_reason = sup.stop.latch_step * period, sup.stop.reason
+    outcome.rejections = dict(sup.guard.rejections)
+    outcome.references_held = sup.guard.held
+    outcome.reference_lost_events = sup.guard.lost_events
+    outcome.torque_saturations = sup.counters['torque_saturations']
+    comp = loop.compensator
+    if comp is not None:
+        outcome.divergence_reason = comp.guard.reason
+        outcome.corrections_clamped = comp.envelope.clamped
+        outcome.correction_rate_clamped = comp.envelope.rate_clamped

@@ -8,12 +8,13 @@ torque that is always finite and saturated per joint. With the default limits a 
 untouched: the torque is exactly ``ImpedanceController.compute`` of the given reference.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 
 from nnref.core.model import TwoLinkArm
 from nnref.core.protective_stop import ProtectiveStop, ProtectiveStopConfig
 from nnref.core.reference_guard import ReferenceGuard, ReferenceGuardConfig
+from nnref.core.schema import check, param, section
 
 
 @dataclass(frozen=True)
@@ -25,14 +26,14 @@ class SafetyConfig:
         the last valid target is held [N].
     """
 
-    reference: ReferenceGuardConfig = field(default_factory=ReferenceGuardConfig)
-    stop: ProtectiveStopConfig = field(default_factory=ProtectiveStopConfig)
-    max_desired_force: float = 80.0
+    reference: ReferenceGuardConfig = section(ReferenceGuardConfig, 'reference watchdog')
+    stop: ProtectiveStopConfig = section(ProtectiveStopConfig, 'protective stop')
+    max_desired_force: float = param(80.0, 'larger (or negative) target forces are rejected',
+                                     unit='N', low=1e-3, high=1000.0)
 
     def __post_init__(self):
         """Validate the target limit."""
-        if not self.max_desired_force > 0.0:
-            raise ValueError(f'max_desired_force must be > 0 N: {self.max_desired_force}')
+        check(self)
 
 
 def saturate(tau, limits):
@@ -104,7 +105,7 @@ class ControllerSupervisor:
             return (0.0, 0.0)
 
     def _step(self, k, q, qd, force, target):
-        x, y, j11, j12, j21, j22 = self._kin._kinematics(q[0], q[1])
+        x, y, j11, j12, j21, j22 = self._kin.kinematics(q[0], q[1])
         reference = self.guard.select(k, tool=(x, y))
         self.events = list(self.guard.events)
         if reference is None or target is None:

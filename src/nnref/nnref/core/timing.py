@@ -1,4 +1,14 @@
-"""Cycle-timing statistics of a periodic loop, in bounded memory (no ROS)."""
+"""The control period every part of the loop shares, and cycle-timing statistics (no ROS)."""
+
+from nnref.core.schema import param
+
+PERIOD = 0.005
+"""Sampling time of the paper's simulation (Sec. V-A) [s]."""
+
+
+def period_param():
+    """Declare the control-period field of a configuration (one spec for every part)."""
+    return param(PERIOD, 'control period (sampling time)', unit='s', low=1e-4, high=1.0)
 
 
 class PeriodErrors:

@@ -3,6 +3,8 @@
 from dataclasses import dataclass
 import math
 
+from nnref.core.schema import check, param
+
 PROFILES = ('flat', 'sloped', 'sinusoidal')
 
 
@@ -29,21 +31,25 @@ class Wall:
 
     """
 
-    position: float = 0.5
-    stiffness: float = 10000.0
-    profile: str = 'flat'
-    slope: float = 0.0
-    amplitude: float = 0.0
-    wavelength: float = 0.2
+    position: float = param(0.5, 'wall surface x at y = 0', unit='m', low=-10.0, high=10.0)
+    stiffness: float = param(10000.0, 'wall stiffness K_e', unit='N/m', low=0.0, open_low=True,
+                             high=1e9)
+    profile: str = param('flat', 'wall surface shape', choices=PROFILES)
+    slope: float = param(0.0, "slope dx/dy of a 'sloped' wall", low=-100.0, high=100.0)
+    amplitude: float = param(0.0, "amplitude of a 'sinusoidal' wall", unit='m', low=0.0,
+                             high=1.0)
+    wavelength: float = param(0.2, "wavelength of a 'sinusoidal' wall", unit='m', low=0.0,
+                              open_low=True, high=1e9)
 
     def __post_init__(self):
-        """Validate the wall data."""
-        if self.profile not in PROFILES:
-            raise ValueError(f'profile must be one of {PROFILES}, got {self.profile!r}')
-        if not self.stiffness > 0.0:
-            raise ValueError(f'wall stiffness must be > 0 N/m: {self.stiffness}')
-        if not self.wavelength > 0.0:
-            raise ValueError(f'wall wavelength must be > 0 m: {self.wavelength}')
+        """Validate the wall data (a slope or an amplitude needs its profile)."""
+        check(self)
+        if self.slope != 0.0 and self.profile != 'sloped':
+            raise ValueError(f"Wall.slope = {self.slope} needs profile 'sloped' "
+                             f'(got {self.profile!r})')
+        if self.amplitude != 0.0 and self.profile != 'sinusoidal':
+            raise ValueError(f"Wall.amplitude = {self.amplitude} needs profile 'sinusoidal' "
+                             f'(got {self.profile!r})')
 
     def surface(self, y):
         """Return (s(y), s'(y)): the wall's x position and its slope at height y."""

@@ -5,18 +5,33 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from nnref.core.schema import param
 from nnref.nodes.interface import DIAGNOSTICS, StepClock
-from nnref.nodes.parameters import ConfigurationError, declare_and_read
+from nnref.nodes.parameters import declare_config, reject_unknown
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+TIMING_MODES = ('lockstep', 'realtime')
+
+
+def timing_param():
+    """Declare the 'timing' option every graph node has (one spec for all)."""
+    return param('lockstep', 'lockstep: wait for every step; realtime: a wall-clock period',
+                 choices=TIMING_MODES)
 
 
 class NnrefNode(Node):
     """A Node whose configuration comes from declared parameters, with /diagnostics.
 
-    Subclasses call ``configure(specs, builder)``; keyword arguments go to rclpy's Node
-    (``context``, ``parameter_overrides``, ``cli_args``), so tests build nodes in one process.
+    A subclass names its configuration: ``CONFIG`` (the core configuration class it runs, its
+    parameters under ``PREFIX``) and ``OPTIONS`` (the node's own options, with ``timing`` and,
+    unless ``CONFIG`` has it, ``period``), and calls ``configure()``. Keyword arguments go to
+    rclpy's Node (``context``, ``parameter_overrides``, ``cli_args``), so tests build nodes in
+    one process.
     """
+
+    CONFIG = None
+    OPTIONS = None
+    PREFIX = ''
 
     def __init__(self, name, **kwargs):
         """Create the node; sim time is on by default (lockstep)."""
@@ -31,20 +46,22 @@ class NnrefNode(Node):
         self.wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self.last_step = -1
 
-    def configure(self, specs, builder=None):
-        """Declare and read ``specs``; return (values, builder(values)) or raise one line."""
-        values = declare_and_read(self, specs)
-        try:
-            config = builder(values) if builder is not None else None
-        except ValueError as exc:
-            raise ConfigurationError(str(exc)) from None
-        self.lockstep = values['timing'] == 'lockstep'
-        self.steps = StepClock(values['period'])
+    def configure(self):
+        """Declare ``CONFIG`` and ``OPTIONS``; return (config, options) or raise one line.
+
+        Parameters given to the node that it does not declare are refused.
+        """
+        config = declare_config(self, self.CONFIG, self.PREFIX)
+        options = declare_config(self, self.OPTIONS)
+        reject_unknown(self, ('use_sim_time',))
+        period = getattr(config, 'period', None) or options.period
+        self.lockstep = options.timing == 'lockstep'
+        self.steps = StepClock(period)
         self.create_timer(1.0, self.publish_diagnostics, clock=self.wall_clock)
         # Also warms the logger up: rclpy's first log call looks its caller up through every
         # loaded module's path (measured 7-17 ms), which must not happen in the first cycles.
-        self.get_logger().info(f"{values['timing']} timing, period {values['period']} s")
-        return values, config
+        self.get_logger().info(f'{options.timing} timing, period {period} s')
+        return config, options
 
     def watch_sensors(self, timeout, fault, consequence, level):
         """Latch ``fault`` when no /joint_states arrived for ``timeout`` wall seconds.

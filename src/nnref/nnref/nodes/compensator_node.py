@@ -5,15 +5,16 @@ republishes the rewritten trajectory on the controller's reference topic. Nothin
 never talks to the controller in any other way.
 """
 
+from dataclasses import dataclass
 import os
 
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from nnref.core.compensator import ReferenceCompensator
-from nnref.nodes.base import ERROR, NnrefNode, WARN
-from nnref.nodes.compensator_params import compensator_config, COMPENSATOR_PARAMS
+from nnref.core.compensator import CompensatorConfig, ReferenceCompensator
+from nnref.core.schema import check, param, section
+from nnref.nodes.base import ERROR, NnrefNode, timing_param, WARN
 from nnref.nodes.interface import (
     CORRECTION,
     correction_msg,
@@ -31,6 +32,32 @@ from nnref.nodes.launching import run_node
 from nnref.nodes.parameters import ConfigurationError
 
 
+@dataclass(frozen=True)
+class WeightFiles:
+    """Warm start and saving of the network weights."""
+
+    load_path: str = param('', 'warm start: JSON weights to load at start ("" = none)')
+    save_path: str = param('', 'JSON file to save the weights to at exit ("" = none)')
+
+    def __post_init__(self):
+        """Validate the options."""
+        check(self)
+
+
+@dataclass(frozen=True)
+class CompensatorOptions:
+    """The compensator node's own options (the compensator is ``CompensatorConfig``)."""
+
+    timing: str = timing_param()
+    weights: WeightFiles = section(WeightFiles, 'weight files')
+    sensor_timeout: float = param(2.0, "wall time without /joint_states before 'inputs lost' is "
+                                  'reported', unit='s', low=0.01, high=3600.0)
+
+    def __post_init__(self):
+        """Validate the options."""
+        check(self)
+
+
 class CompensatorNode(NnrefNode):
     """Rewrites /desired_trajectory into /controller/reference_trajectory (eq. 10 via phi).
 
@@ -41,24 +68,27 @@ class CompensatorNode(NnrefNode):
     compensator are reported in /diagnostics (counters, 'diverged' fault).
     """
 
+    CONFIG = CompensatorConfig
+    OPTIONS = CompensatorOptions
+
     STALE_STEPS = 10
 
     def __init__(self, **kwargs):
         """Build the compensator from parameters; load warm-start weights if asked."""
         super().__init__('compensator', **kwargs)
-        values, self.config = self.configure(COMPENSATOR_PARAMS, compensator_config)
+        self.config, options = self.configure()
         self.compensator = ReferenceCompensator(self.config)
-        self._save_path = values['weights.save_path']
+        self._save_path = options.weights.save_path
         save_dir = os.path.dirname(os.path.abspath(self._save_path)) if self._save_path else ''
         if save_dir and not (os.path.isdir(save_dir) and os.access(save_dir, os.W_OK)):
             raise ConfigurationError(f"parameter 'weights.save_path': directory {save_dir} "
                                      'does not exist or is not writable')
-        if values['weights.load_path']:
+        if options.weights.load_path:
             try:
-                self.compensator.load_weights(values['weights.load_path'])
+                self.compensator.load_weights(options.weights.load_path)
             except ValueError as exc:
                 raise ConfigurationError(str(exc)) from None
-            self.get_logger().info(f"warm start from {values['weights.load_path']}")
+            self.get_logger().info(f'warm start from {options.weights.load_path}')
         self._ref_pub = self.create_publisher(MultiDOFJointTrajectory, REFERENCE_TRAJECTORY,
                                               STEP_QOS)
         self._phi_pub = self.create_publisher(Vector3Stamped, CORRECTION, STEP_QOS)
@@ -69,7 +99,7 @@ class CompensatorNode(NnrefNode):
         self.create_subscription(WrenchStamped, TARGET_WRENCH, self._on_target, STEP_QOS)
         self._inputs = ({}, {}, {}, {})  # joint states, wrenches, desired, targets by step
         self._cache = None
-        self.watch_sensors(values['sensor_timeout'], 'inputs_lost', 'not publishing', WARN)
+        self.watch_sensors(options.sensor_timeout, 'inputs_lost', 'not publishing', WARN)
 
     def _store(self, slot, msg, value=None):
         k = self.step_of(msg.header.stamp)

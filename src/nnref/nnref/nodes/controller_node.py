@@ -5,14 +5,17 @@ Its inputs are only its sensors (/joint_states, /ft_sensor/wrench), its referenc
 outputs are /controller/joint_command and /diagnostics. It has no hook for compensation.
 """
 
+from dataclasses import dataclass
+
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from nnref.core.controller import ImpedanceController
+from nnref.core.controller import ControllerConfig, ImpedanceController
+from nnref.core.schema import check, param, section
 from nnref.core.supervisor import ControllerSupervisor
-from nnref.nodes.base import ERROR, NnrefNode, WARN
-from nnref.nodes.controller_params import controller_config, CONTROLLER_PARAMS
+from nnref.core.timing import period_param
+from nnref.nodes.base import ERROR, NnrefNode, timing_param, WARN
 from nnref.nodes.interface import (
     JOINT_COMMAND,
     joint_command_msg,
@@ -27,6 +30,38 @@ from nnref.nodes.interface import (
 from nnref.nodes.launching import run_node
 
 WAIT_CREDIT = 0.02  # s of waiting one lockstep timeout check may count (its period: 2 ms)
+
+
+@dataclass(frozen=True)
+class ControllerLockstep:
+    """How long the controller waits for the reference of a lockstep step."""
+
+    reference_timeout: float = param(0.5, 'wall time to wait for the reference of a step before '
+                                     'holding the last valid one (a stalled process or machine '
+                                     'does not count)', unit='s', low=0.001, high=60.0)
+    lost_reference_timeout: float = param(0.02, 'the wait per step while the reference is lost '
+                                          '(short, so the run goes on; long enough for a '
+                                          'restarted compensator to answer)', unit='s', low=0.0,
+                                          high=60.0)
+
+    def __post_init__(self):
+        """Validate the options."""
+        check(self)
+
+
+@dataclass(frozen=True)
+class ControllerOptions:
+    """The controller node's own options (the sealed law is ``ControllerConfig``)."""
+
+    timing: str = timing_param()
+    period: float = period_param()
+    lockstep: ControllerLockstep = section(ControllerLockstep, 'lockstep waiting')
+    sensor_timeout: float = param(2.0, "wall time without /joint_states before 'sensors lost' "
+                                  'is reported', unit='s', low=0.01, high=3600.0)
+
+    def __post_init__(self):
+        """Validate the options."""
+        check(self)
 
 
 class ControllerNode(NnrefNode):
@@ -45,16 +80,19 @@ class ControllerNode(NnrefNode):
     A protective stop latches when |F_e| exceeds ``safety.stop.force_limit``.
     """
 
+    CONFIG = ControllerConfig
+    OPTIONS = ControllerOptions
+
     def __init__(self, **kwargs):
         """Build the sealed controller and its supervisor from parameters."""
         super().__init__('controller', **kwargs)
-        values, self.config = self.configure(CONTROLLER_PARAMS, controller_config)
+        self.config, options = self.configure()
         self.controller = ImpedanceController(self.config)
         self.supervisor = ControllerSupervisor(self.config, self.controller,
                                                latest=not self.lockstep)
-        self._timeout = values['lockstep.reference_timeout']
-        self._lost_timeout = values['lockstep.lost_reference_timeout']
-        self.watch_sensors(values['sensor_timeout'], 'sensors_lost', 'not commanding', ERROR)
+        self._timeout = options.lockstep.reference_timeout
+        self._lost_timeout = options.lockstep.lost_reference_timeout
+        self.watch_sensors(options.sensor_timeout, 'sensors_lost', 'not commanding', ERROR)
         self._pub = self.create_publisher(JointState, JOINT_COMMAND, STEP_QOS)
         self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, STEP_QOS)
         self.create_subscription(WrenchStamped, WRENCH, self._on_wrench, STEP_QOS)

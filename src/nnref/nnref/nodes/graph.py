@@ -22,6 +22,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from nnref.core.model import TwoLinkArm
+from nnref.core.scenarios import CELLS, SCENARIO_NAMES
 from nnref.core.simulation import reference_array, SimulationResult
 from nnref.nodes.compensator_node import CompensatorNode
 from nnref.nodes.controller_node import ControllerNode
@@ -37,7 +38,7 @@ from nnref.nodes.interface import (
     TARGET_WRENCH,
     WRENCH,
 )
-from nnref.nodes.param_files import load_param_files, overrides_for, scenario_param_files
+from nnref.nodes.param_files import load_param_files, node_param_files, overrides_for
 from nnref.nodes.parameters import ConfigurationError
 from nnref.nodes.plant_node import PlantNode
 from nnref.nodes.trajectory_node import TrajectoryNode
@@ -89,10 +90,11 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
     Returns a GraphRun; raises TimeoutError if the run does not finish within ``timeout`` wall
     seconds.
     """
-    files = param_files if param_files is not None else scenario_param_files(scenario)
-    merged = load_param_files(files)
+    def merged_for(name):
+        files = param_files if param_files is not None else node_param_files(name, scenario)
+        return load_param_files(files)
     extra = {n: dict(v) for n, v in (overrides or {}).items()}
-    use_compensator = scenario == 'compensated' if compensator is None else compensator
+    use_compensator = scenario in CELLS if compensator is None else compensator
     if duration is not None:
         extra.setdefault('plant', {}).setdefault('duration', float(duration))
     extra.setdefault('plant', {})
@@ -107,7 +109,8 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
     try:
         def make(cls, name, cli_args=()):
             node = cls(context=context, cli_args=list(cli_args), use_global_arguments=False,
-                       parameter_overrides=overrides_for(name, merged, extra.get(name)))
+                       parameter_overrides=overrides_for(name, merged_for(name),
+                                                         extra.get(name)))
             nodes.append(node)
             return node
 
@@ -192,7 +195,7 @@ def main(args=None):
     parser = argparse.ArgumentParser(prog='ros2 run nnref graph',
                                      description='Run the whole nnref graph in one process.')
     parser.add_argument('--scenario', default='compensated',
-                        choices=('nominal', 'uncertain', 'compensated'))
+                        choices=SCENARIO_NAMES)
     parser.add_argument('--duration', type=float, default=None,
                         help="sim time [s] (default: the plant's parameter, 5.0)")
     parser.add_argument('--executor', default='events', choices=tuple(EXECUTORS))

@@ -13,6 +13,8 @@ SCENARIO_FILES = {
     'uncertain': ('uncertain.yaml',),
     # 'compensated' is 'uncertain' (the very same file) plus the compensator's settings.
     'compensated': ('uncertain.yaml', 'compensated.yaml'),
+    'unknown_model': ('unknown_model.yaml',),
+    'unknown_model_compensated': ('unknown_model.yaml', 'compensated.yaml'),
 }
 
 
@@ -29,15 +31,14 @@ def config_dir():
     return os.path.normpath(os.path.join(here, '..', '..', '..', '..', 'config'))
 
 
-def scenario_param_files(scenario, directory=None):
-    """Return the parameter files of a scenario: every node's file, then its overlays."""
+def node_param_files(node, scenario, directory=None):
+    """Return the parameter files of ``node`` in ``scenario``: its own, then the overlays."""
     if scenario not in SCENARIO_FILES:
         raise ConfigurationError(f'unknown scenario {scenario!r}; choose one of '
                                  f"{', '.join(SCENARIO_FILES)}")
     d = directory or config_dir()
-    files = [os.path.join(d, f'{n}.yaml') for n in NODE_NAMES]
-    files += [os.path.join(d, 'scenarios', f) for f in SCENARIO_FILES[scenario]]
-    return [f for f in files if os.path.exists(f) or f.endswith(SCENARIO_FILES[scenario])]
+    files = [os.path.join(d, f'{node}.yaml')]
+    return files + [os.path.join(d, 'scenarios', f) for f in SCENARIO_FILES[scenario]]
 
 
 def _flatten(prefix, tree, out):

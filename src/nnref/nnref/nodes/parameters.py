@@ -1,9 +1,14 @@
-"""Declare ROS parameters once, with descriptions and ranges, and read them with checks."""
+"""ROS parameters derived from the configuration dataclasses (``nnref.core.schema``).
 
-from dataclasses import dataclass
+A node declares the leaves of its configuration classes (``declare_config``): every leaf
+becomes a read-only ROS parameter with the field's description, unit and range in its
+``ParameterDescriptor``, its value is checked against the same spec, and the configuration
+object is built from the values. Nothing here lists a parameter: the dataclass field is the one
+place it is declared.
+"""
+
 import math
 import re
-from typing import Any, Optional, Sequence
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import (
@@ -12,108 +17,98 @@ from rclpy.exceptions import (
     ParameterException,
 )
 
+from nnref.core import schema
+
 
 class ConfigurationError(ValueError):
     """A parameter value that the node cannot start with (the message is one line)."""
 
 
-@dataclass(frozen=True)
-class Param:
-    """Specification of one parameter.
-
-    The ROS type follows the default: float -> double, bool, int -> integer, str -> string,
-    tuple of floats -> double array. ``low``/``high`` bound numbers (element-wise for arrays),
-    ``choices`` restricts strings.
-    """
-
-    name: str
-    default: Any
-    description: str
-    low: Optional[float] = None
-    high: Optional[float] = None
-    choices: Optional[Sequence[str]] = None
-    length: Optional[int] = None
-    read_only: bool = True  # nodes read their configuration once, at start-up
-
-    def descriptor(self):
-        """Return the ParameterDescriptor advertised for this parameter."""
-        d = ParameterDescriptor(name=self.name, description=self.description,
-                                read_only=self.read_only)
-        constraints = []
-        if isinstance(self.default, float) and (self.low is not None or self.high is not None):
-            d.floating_point_range = [FloatingPointRange(
-                from_value=-math.inf if self.low is None else float(self.low),
-                to_value=math.inf if self.high is None else float(self.high), step=0.0)]
-        elif (isinstance(self.default, int) and not isinstance(self.default, bool)
-              and (self.low is not None or self.high is not None)):
-            d.integer_range = [IntegerRange(
-                from_value=-2**63 if self.low is None else int(self.low),
-                to_value=2**63 - 1 if self.high is None else int(self.high), step=1)]
-        elif self.low is not None or self.high is not None:
-            constraints.append(f'each element in [{self.low}, {self.high}]')
-        if self.choices:
-            constraints.append('one of: ' + ', '.join(self.choices))
-        if self.length:
-            constraints.append(f'{self.length} elements')
-        d.additional_constraints = '; '.join(constraints)
-        return d
-
-    def check(self, value):
-        """Return ``value`` converted to the Python type of the default, or raise."""
-        where = f"parameter '{self.name}'"
-        if isinstance(self.default, tuple):
-            value = tuple(float(v) for v in value)
-            if self.length is not None and len(value) != self.length:
-                raise ConfigurationError(f'{where} needs {self.length} values, got {len(value)}')
-            numbers = value
-        else:
-            numbers = (value,) if isinstance(value, (int, float)) and not isinstance(
-                value, bool) else ()
-        for v in numbers:
-            if isinstance(v, float) and not math.isfinite(v):
-                raise ConfigurationError(f'{where} = {value!r} is not finite')
-            too_low = self.low is not None and v < self.low
-            if too_low or (self.high is not None and v > self.high):
-                raise ConfigurationError(
-                    f'{where} = {value!r} is out of range [{self.low}, {self.high}] '
-                    f'({self.description})')
-        if self.choices is not None and value not in self.choices:
-            raise ConfigurationError(
-                f"{where} = {value!r} is not one of {', '.join(self.choices)}")
-        return value
+def descriptor(leaf):
+    """Return the ParameterDescriptor advertised for a schema leaf."""
+    spec, default = leaf.spec, leaf.default
+    d = ParameterDescriptor(name=leaf.name, description=spec.text(), read_only=spec.read_only)
+    constraints = []
+    bounded = spec.low is not None or spec.high is not None
+    if isinstance(default, float) and bounded:
+        d.floating_point_range = [FloatingPointRange(
+            from_value=-math.inf if spec.low is None else float(spec.low),
+            to_value=math.inf if spec.high is None else float(spec.high), step=0.0)]
+    elif isinstance(default, int) and not isinstance(default, bool) and bounded:
+        d.integer_range = [IntegerRange(
+            from_value=-2**63 if spec.low is None else int(spec.low),
+            to_value=2**63 - 1 if spec.high is None else int(spec.high), step=1)]
+    elif bounded:
+        constraints.append(f'each element in {spec.range_text()}')
+    if (spec.open_low or spec.open_high) and not constraints:
+        constraints.append(f'in {spec.range_text()}')
+    if spec.choices:
+        constraints.append('one of: ' + ', '.join(spec.choices))
+    if isinstance(default, tuple) and spec.length:
+        constraints.append(f'{spec.length} elements')
+    d.additional_constraints = '; '.join(constraints)
+    return d
 
 
-def declare_and_read(node, specs):
-    """Declare every parameter of ``specs`` on ``node`` and return {name: checked value}.
+def _ros_default(default):
+    return list(default) if isinstance(default, tuple) else default
 
-    Raises ConfigurationError with one clear line for a wrong type or value.
+
+def declare_config(node, cls, prefix=''):
+    """Declare every leaf of configuration class ``cls`` on ``node``; return the instance.
+
+    Raises ConfigurationError with one clear line for a wrong type, a value out of range or
+    an inconsistent configuration.
     """
     values = {}
-    for spec in specs:
-        default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+    for leaf in schema.leaves(cls, prefix):
+        where = f"parameter '{leaf.name}'"
         try:
-            param = node.declare_parameter(spec.name, default, spec.descriptor())
+            param = node.declare_parameter(leaf.name, _ros_default(leaf.default),
+                                           descriptor(leaf))
         except InvalidParameterTypeException as exc:
             raise ConfigurationError(
-                f"parameter '{spec.name}' has the wrong type: expected "
-                f'{_type_name(spec.default)} like {spec.default!r} ({exc.__class__.__name__}); '
-                'write doubles with a decimal point, e.g. 100.0') from None
+                f'{where} has the wrong type: expected {_type_name(leaf.default)} like '
+                f'{leaf.default!r} ({exc.__class__.__name__}); write doubles with a decimal '
+                'point, e.g. 100.0') from None
         except InvalidParameterValueException as exc:
             found = re.search(r'Invalid parameter value \((.*?)\)', str(exc))
             value = found.group(1) if found else '?'
-            raise ConfigurationError(
-                f"parameter '{spec.name}' = {value} is out of range [{spec.low}, {spec.high}] "
-                f'({spec.description})') from None
+            raise ConfigurationError(f'{where} = {value} is out of range '
+                                     f'{leaf.spec.range_text()} ({leaf.spec.text()})') from None
         except ParameterException as exc:
-            reason = str(exc).splitlines()[0]
-            raise ConfigurationError(f"parameter '{spec.name}': {reason}") from None
-        values[spec.name] = spec.check(param.value)
-    return values
+            raise ConfigurationError(f'{where}: {str(exc).splitlines()[0]}') from None
+        try:
+            values[leaf.name] = schema.check_value(leaf.spec, param.value, where, leaf.default)
+        except ValueError as exc:
+            raise ConfigurationError(str(exc)) from None
+    try:
+        return schema.build(cls, values, prefix)
+    except ValueError as exc:
+        raise ConfigurationError(str(exc).splitlines()[0]) from None
+
+
+def reject_unknown(node, known):
+    """Raise ConfigurationError naming parameters given to ``node`` that it does not declare.
+
+    known: extra names that are fine without a declaration (e.g. ``use_sim_time``).
+    rclpy silently ignores an override of a parameter nobody declares; a misspelt name in a
+    parameter file or a ``-p`` argument would then run the node with the default.
+    """
+    # rclpy keeps what the parameter files, -p arguments and parameter_overrides gave this
+    # node in Node._parameter_overrides and has no public accessor for it (Jazzy).
+    given = node._parameter_overrides
+    unknown = sorted(n for n in given if n not in known and not node.has_parameter(n))
+    if unknown:
+        raise ConfigurationError(
+            f"unknown parameter{'s' if len(unknown) > 1 else ''} {', '.join(unknown)} "
+            '(a typo in a parameter file or a -p argument?)')
 
 
 def _type_name(default):
     if isinstance(default, bool):
         return 'a bool'
     if isinstance(default, tuple):
-        return 'a list of doubles'
+        return 'a list of doubles' if all(isinstance(v, float) for v in default) else \
+            'a list of strings'
     return {float: 'a double', int: 'an integer', str: 'a string'}[type(default)]

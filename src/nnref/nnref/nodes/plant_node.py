@@ -1,13 +1,16 @@
 """The plant node: the simulated robot, its wall and sensors, and the sim clock."""
 
+from dataclasses import dataclass
+
 from geometry_msgs.msg import WrenchStamped
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from nnref.core.plant import Plant
+from nnref.core.plant import Plant, PlantConfig
+from nnref.core.schema import check, param, section
 from nnref.core.timing import PeriodErrors
-from nnref.nodes.base import NnrefNode, WARN
+from nnref.nodes.base import NnrefNode, timing_param, WARN
 from nnref.nodes.interface import (
     CLOCK,
     JOINT_COMMAND,
@@ -18,17 +21,41 @@ from nnref.nodes.interface import (
     wrench_msg,
 )
 from nnref.nodes.launching import run_node
-from nnref.nodes.parameters import ConfigurationError, Param
-from nnref.nodes.plant_params import plant_config, PLANT_PARAMS
+from nnref.nodes.parameters import ConfigurationError
 
-EXTRA_PARAMS = [
-    Param('lockstep.wait_for_subscribers', 1, 'lockstep: matched /joint_states subscriptions '
-          'to wait for before the first step', low=0, high=100),
-    Param('start_delay', 0.0, 'wall time to wait once the subscribers are there, before the '
-          'first step, so that every other endpoint is matched too [s]', low=0.0, high=60.0),
-    Param('progress_period', 1.0, 'log the sim time reached every this many sim seconds; '
-          '0 = never', low=0.0, high=1e6),
-]
+
+@dataclass(frozen=True)
+class PlantLockstep:
+    """How the plant paces a lockstep run."""
+
+    resend_timeout: float = param(5.0, 'wall time before a step is re-published when no '
+                                  'command arrives (real time: the handshake step 0)', unit='s',
+                                  low=0.01, high=3600.0)
+    wait_for_subscribers: int = param(1, 'matched /joint_states subscriptions to wait for '
+                                      'before the first step', low=0, high=100)
+
+    def __post_init__(self):
+        """Validate the options."""
+        check(self)
+
+
+@dataclass(frozen=True)
+class PlantOptions:
+    """The plant node's own options (the simulated world is ``PlantConfig``)."""
+
+    timing: str = timing_param()
+    duration: float = param(5.0, 'sim time to run, then stop; 0 = run until stopped', unit='s',
+                            low=0.0, high=1e6)
+    lockstep: PlantLockstep = section(PlantLockstep, 'lockstep pacing')
+    start_delay: float = param(0.0, 'wall time to wait once the subscribers are there, before '
+                               'the first step, so that every other endpoint is matched too',
+                               unit='s', low=0.0, high=60.0)
+    progress_period: float = param(1.0, 'log the sim time reached every this many sim seconds; '
+                                   '0 = never', unit='s', low=0.0, high=1e6)
+
+    def __post_init__(self):
+        """Validate the options."""
+        check(self)
 
 
 class PlantNode(NnrefNode):
@@ -42,25 +69,28 @@ class PlantNode(NnrefNode):
     until its command arrives, so the first integrated cycle already has a closed loop.
     """
 
+    CONFIG = PlantConfig
+    OPTIONS = PlantOptions
+
     def __init__(self, **kwargs):
         """Build the plant from parameters."""
         super().__init__('plant', **kwargs)
-        values, self.config = self.configure(PLANT_PARAMS + EXTRA_PARAMS, plant_config)
+        self.config, options = self.configure()
         try:
             self.plant = Plant(self.config)
         except ValueError as exc:
             raise ConfigurationError(f"parameter 'initial_position': {exc}") from None
-        self.total_steps = int(round(values['duration'] / self.config.period))
-        if values['duration'] > 0.0 and self.total_steps == 0:
+        self.total_steps = int(round(options.duration / self.config.period))
+        if options.duration > 0.0 and self.total_steps == 0:
             raise ConfigurationError(
-                f"parameter 'duration' = {values['duration']} is shorter than one period "
+                f"parameter 'duration' = {options.duration} is shorter than one period "
                 f'({self.config.period} s); 0.0 means run until stopped')
-        self._resend_timeout = values['lockstep.resend_timeout']
-        self._wait_for = values['lockstep.wait_for_subscribers']
-        self._start_delay = values['start_delay']
+        self._resend_timeout = options.lockstep.resend_timeout
+        self._wait_for = options.lockstep.wait_for_subscribers
+        self._start_delay = options.start_delay
         self._ready_since = None
         period = self.config.period
-        self._progress_steps = int(round(values['progress_period'] / period))
+        self._progress_steps = int(round(options.progress_period / period))
         self.done = Future()
         self._clock_pub = self.create_publisher(ClockMsg, CLOCK, STEP_QOS)
         self._js_pub = self.create_publisher(JointState, JOINT_STATES, STEP_QOS)

@@ -1,11 +1,15 @@
 """The task node: desired tool trajectory and desired force, one point per control step."""
 
+from dataclasses import dataclass
+
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from nnref.core.trajectory import TaskTrajectory
-from nnref.nodes.base import NnrefNode
+from nnref.core.schema import check
+from nnref.core.timing import period_param
+from nnref.core.trajectory import TaskConfig, TaskTrajectory
+from nnref.nodes.base import NnrefNode, timing_param
 from nnref.nodes.interface import (
     DESIRED_TRAJECTORY,
     JOINT_STATES,
@@ -15,7 +19,18 @@ from nnref.nodes.interface import (
     trajectory_msg,
 )
 from nnref.nodes.launching import run_node
-from nnref.nodes.trajectory_params import task_config, TRAJECTORY_PARAMS
+
+
+@dataclass(frozen=True)
+class TrajectoryOptions:
+    """The task node's own options (the task is ``TaskConfig``, parameters 'task.*')."""
+
+    timing: str = timing_param()
+    period: float = period_param()
+
+    def __post_init__(self):
+        """Validate the options."""
+        check(self)
 
 
 class TrajectoryNode(NnrefNode):
@@ -25,10 +40,14 @@ class TrajectoryNode(NnrefNode):
     of step k is stamped t_k, like a motion program interpolating on the controller's cycle.
     """
 
+    CONFIG = TaskConfig
+    OPTIONS = TrajectoryOptions
+    PREFIX = 'task.'
+
     def __init__(self, **kwargs):
         """Build the task from parameters."""
         super().__init__('trajectory', **kwargs)
-        _, self.config = self.configure(TRAJECTORY_PARAMS, task_config)
+        self.config, _ = self.configure()
         self.task = TaskTrajectory(self.config)
         self._traj_pub = self.create_publisher(MultiDOFJointTrajectory, DESIRED_TRAJECTORY,
                                                STEP_QOS)
