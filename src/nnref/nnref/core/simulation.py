@@ -26,6 +26,7 @@ import numpy as np
 
 from nnref.core.compensator import ReferenceCompensator
 from nnref.core.controller import ImpedanceController
+from nnref.core.envelope import weight_norm
 from nnref.core.plant import Plant
 from nnref.core.signals import ReferencePoint
 from nnref.core.supervisor import ControllerSupervisor
@@ -50,7 +51,8 @@ class RunOutcome:
     envelope; torque_saturations: steps with a saturated torque;
     first_contact: first time the true contact force exceeded the controller's contact
     threshold (None: never); contact_losses: drops of the true contact force back below the
-    threshold after that.
+    threshold after that; max_weight_norm, final_weight_norm: Frobenius norm of the network's
+    weights (largest, sampled every ``NORM_EVERY`` steps, and at the end; 0 without network).
     """
 
     divergence_trips: list = field(default_factory=list)
@@ -65,6 +67,11 @@ class RunOutcome:
     torque_saturations: int = 0
     first_contact: Optional[float] = None
     contact_losses: int = 0
+    max_weight_norm: float = 0.0
+    final_weight_norm: float = 0.0
+
+
+NORM_EVERY = 10
 
 
 @dataclass
@@ -177,7 +184,7 @@ def simulate(scenario, duration=5.0, plant_kernel='auto'):
     outcome = RunOutcome()
     trips, in_contact = 0, False
     rows = []
-    for _ in range(n):
+    for k in range(n):
         true_force = loop.plant.true_contact_force()
         m, desired, _, f_d, tau = loop.step()
         reference = loop.published
@@ -188,6 +195,10 @@ def simulate(scenario, duration=5.0, plant_kernel='auto'):
             if loop.compensator.guard.trip_count != trips:
                 trips = loop.compensator.guard.trip_count
                 outcome.divergence_trips.append(m.t)
+            if k % NORM_EVERY == 0:
+                network = loop.compensator.network
+                norm = weight_norm(network.w1, network.w2)
+                outcome.max_weight_norm = max(outcome.max_weight_norm, norm)
         touching = true_force[0] > threshold
         if touching and outcome.first_contact is None:
             outcome.first_contact = m.t
@@ -215,3 +226,5 @@ def _summarize(loop, outcome):
         outcome.divergence_reason = comp.guard.reason
         outcome.corrections_clamped = comp.envelope.clamped
         outcome.correction_rate_clamped = comp.envelope.rate_clamped
+        outcome.final_weight_norm = weight_norm(comp.network.w1, comp.network.w2)
+        outcome.max_weight_norm = max(outcome.max_weight_norm, outcome.final_weight_norm)
