@@ -5,15 +5,13 @@ compensator:
   ros__parameters:
     # learn, frozen (no learning) or off (raw trajectory passes)
     mode: 'learn'
+    # who computes phi: network (nnref's law), paper (as printed) or pi (outer loop)
+    method: 'network'
     network:
-      # network inputs (without the bias input)
-      inputs: 6
       # hidden units (paper: 6)
       hidden: 6
-      # linear outputs
-      outputs: 2
       # eta per output [phi_p, phi_f] (eq. 25)
-      learning_rates: [0.001, 0.0007]
+      learning_rates: [0.001, 0.0003]
       # alpha of eq. (25)
       momentum: 0.9
       # initial weights uniform in [-s, s]
@@ -34,14 +32,32 @@ compensator:
       # k of eq. (10) in x, free space
       free_space_stiffness: 2500.0
     training:
-      # v_f in contact: eq. (19), eq. (22) or both
-      contact_signal: 'force_pd'
-      # include finite-difference acceleration errors in v
+      # v_f in contact of method 'paper': eq. (19) or eq. (22)
+      contact_signal: 'force_error'
+      # include finite-difference acceleration errors in v (method 'paper')
       acceleration_terms: true
-      # scale of v_f in free space
-      free_space_scale: 0.04
-      # gain of the force-rate term of 'force_pd' [s]
-      rate_gain: 0.015
+    learning:
+      # tracker step per residual (y, x) [s^2]
+      tracker_gains: [0.004, 0.003]
+      # tracker leak per step
+      tracker_leak: 0.02
+      # normalized rates of the network outputs (y, x)
+      map_rates: [0.1, 0.02]
+      # normalized rate of the force-tracking output
+      force_rate: 0.01
+      # eps of the normalized update
+      normalization: 0.001
+      # initial W1 uniform in [-s, s] (W2 starts at zero)
+      feature_scale: 0.5
+      # scale of the direction input tanh(yd_d / s) [m/s]
+      direction_scale: 0.005
+      # learn phi_f in free space too (eq. 21)
+      free_space_learning: false
+    outer_loop:
+      # PI gains (k_p, k_i [1/s]) on the y error
+      y_gains: [16.0, 80.0]
+      # PI gains (k_p [m/s/N], k_i [m/s^2/N]) on the force error in contact
+      force_gains: [0.0, 0.2]
     scaling:
       # input scale of y_d [m]
       position: 0.1
@@ -68,8 +84,12 @@ compensator:
       max_rate: [0.025, 0.1]
       # weight norm above which the network has diverged
       max_weight_norm: 100.0
-      # after divergence: last_good weights (frozen) or pass_through the raw trajectory
-      fallback: 'last_good'
+      # after divergence: relearn (pass through, then learn again from the initial weights), last_good weights (frozen) or pass_through
+      fallback: 'relearn'
+      # pass-through time before 'relearn' learns again [s]
+      relearn_delay: 1.0
+      # trips after which 'relearn' stays in pass-through
+      max_relearns: 3
     # lockstep: wait for every step; realtime: a wall-clock period
     timing: 'lockstep'
     weights:

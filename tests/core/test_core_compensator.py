@@ -1,4 +1,4 @@
-"""Reference compensation: rewrite_reference, training signals, modes, weight files."""
+"""Reference compensation: rewrites, training signals, residuals, methods, modes, weights."""
 
 from dataclasses import replace
 import json
@@ -10,14 +10,19 @@ from nnref.core.compensator import (
     CompensatorConfig,
     ReferenceCompensator,
     rewrite_reference,
+    rewrite_velocity,
     TrainingSignalConfig,
 )
 from nnref.core.envelope import EnvelopeConfig
+from nnref.core.learning import impedance_residuals, Sample
 from nnref.core.model import TwoLinkArm, TwoLinkParameters
 from nnref.core.network import NeuralNetwork
-from nnref.core.scenarios import scenario
+from nnref.core.outer_loop import OuterLoop
+from nnref.core.scenarios import scenario, with_factors
 from nnref.core.signals import Measurement, ReferencePoint
-from nnref.core.simulation import simulate
+from nnref.core.simulation import ClosedLoop, simulate
+
+PAPER = CompensatorConfig(method='paper')
 
 RAW = ReferencePoint(x=0.505, y=0.03, vx=0.01, vy=0.15, ax=-0.2, ay=-0.3)
 F_D = 20.0
@@ -49,6 +54,14 @@ def test_rewrite_reference_with_zero_phi_is_identity():
     """A zero phi hands the controller the raw reference values."""
     assert rewrite_reference(RAW, 0.0, 0.0, True) == RAW
     assert rewrite_reference(RAW, 0.0, 0.0, False) == RAW
+    assert rewrite_velocity(RAW, 0.0, 0.0) == RAW
+
+
+def test_rewrite_velocity_keeps_phi_f_a_velocity():
+    """The nnref rewrite: y_d + phi_p and the x reference velocity + phi_f, in any state."""
+    out = rewrite_velocity(RAW, 0.002, -0.03)
+    assert out == rewrite_reference(RAW, 0.002, -0.03, in_contact=True)
+    assert (out.x, out.vy, out.ax, out.ay) == (RAW.x, RAW.vy, RAW.ax, RAW.ay)
 
 
 def test_mode_off_returns_raw_reference_and_never_learns():
@@ -62,10 +75,13 @@ def test_mode_off_returns_raw_reference_and_never_learns():
     assert comp.phi == (0.0, 0.0)
 
 
-def test_mode_frozen_compensates_without_learning():
+@pytest.mark.parametrize('method', ['network', 'paper'])
+def test_mode_frozen_compensates_without_learning(method):
     """Mode 'frozen' applies phi from the fixed weights; mode 'learn' changes the weights."""
-    frozen = ReferenceCompensator(CompensatorConfig(mode='frozen'))
-    learner = ReferenceCompensator(CompensatorConfig(mode='learn'))
+    frozen = ReferenceCompensator(CompensatorConfig(mode='frozen', method=method))
+    learner = ReferenceCompensator(CompensatorConfig(mode='learn', method=method))
+    if method == 'network':
+        frozen.law.theta = (0.001, 0.002)  # W2 starts at zero: give frozen a correction
     before = frozen.network.weights()
     for k in range(5):
         m = measurement(t=0.005 * k, force=(25.0, 0.0))
@@ -73,20 +89,18 @@ def test_mode_frozen_compensates_without_learning():
         learner.step(m, RAW, F_D)
         phi_p, phi_f = frozen.phi
         assert out == rewrite_reference(RAW, phi_p, phi_f, True)
-        assert phi_p != 0.0
+        assert phi_p != 0.0 and phi_f != 0.0
     assert frozen.network.weights() == before
     assert learner.network.weights() != before
 
 
 def test_training_signals_match_eqs_19_to_21():
-    """v_p from eq. (18), v_f from eq. (21) in free space and eq. (19) in contact.
-
-    The free-space v_f is multiplied by ``free_space_scale`` (phi_f acts through k there).
+    """Method 'paper': v_p from eq. (18), v_f from eq. (21) in free space, (19) in contact.
 
     The first step has no previous sample, so no finite-difference acceleration terms; the
     second step adds (error_dot_k - error_dot_{k-1}) / T.
     """
-    config = CompensatorConfig(mode='frozen',
+    config = CompensatorConfig(mode='frozen', method='paper',
                                training=TrainingSignalConfig(contact_signal='force_error'))
     t = config.gains
     arm = TwoLinkArm(TwoLinkParameters(link_lengths=config.link_lengths))
@@ -110,28 +124,14 @@ def test_training_signals_match_eqs_19_to_21():
             v_f /= t.force_mass
             if previous is not None:
                 v_f += (big_e_dot - previous[1]) / config.period
-            v_f *= config.training.free_space_scale
             assert not comp.in_contact
         assert comp.training_signal == pytest.approx((v_p, v_f), rel=1e-12, abs=1e-12)
         previous = (eps_dot, big_e_dot)
 
 
-def test_default_contact_signal_is_eq19_plus_rate_gain_times_eq22():
-    """The default 'force_pd' signal is (F_d - F_e) + rate_gain d(F_d - F_e)/dt."""
-    config = CompensatorConfig(mode='frozen')
-    assert config.training.contact_signal == 'force_pd'
-    comp = ReferenceCompensator(config)
-    comp.step(measurement(0.0, force=(10.0, 0.0)), RAW, F_D)
-    assert comp.training_signal[1] == F_D - 10.0
-    comp.step(measurement(0.005, force=(14.0, 0.0)), RAW, F_D)
-    rate = ((F_D - 14.0) - (F_D - 10.0)) / 0.005
-    expected = (F_D - 14.0) + config.training.rate_gain * rate
-    assert comp.training_signal[1] == pytest.approx(expected, rel=1e-12)
-
-
 def test_force_rate_contact_signal_is_eq22():
     """contact_signal 'force_rate' uses d(F_d - F_e)/dt by backward difference (eq. 22)."""
-    config = CompensatorConfig(mode='frozen',
+    config = CompensatorConfig(mode='frozen', method='paper',
                                training=TrainingSignalConfig(contact_signal='force_rate'))
     comp = ReferenceCompensator(config)
     comp.step(measurement(0.0, force=(10.0, 0.0)), RAW, F_D)
@@ -143,7 +143,8 @@ def test_force_rate_contact_signal_is_eq22():
 def test_update_trains_the_previous_forward_pass():
     """Step k's training signal updates the weights at step k-1's input, then evaluates u_k."""
     # Far from a real run, phi here leaves the default correction envelope: open it.
-    config = CompensatorConfig(envelope=EnvelopeConfig(max_correction=(1e9, 1e9),
+    config = CompensatorConfig(method='paper',
+                               envelope=EnvelopeConfig(max_correction=(1e9, 1e9),
                                                        max_rate=(1e9, 1e9)))
     comp = ReferenceCompensator(config)
     shadow = NeuralNetwork(config.network)
@@ -219,10 +220,105 @@ def test_load_weights_rejects_bad_files(tmp_path, content):
     assert comp.network.weights() == before
 
 
-def test_compensated_output_bounded_and_finite():
-    """Over a short closed-loop run phi stays finite (no blow-up of the online learning)."""
-    r = simulate(scenario('compensated'), 2.0)
+@pytest.mark.parametrize('method', ['network', 'paper', 'pi'])
+def test_compensated_output_bounded_and_finite(method):
+    """Over a short closed-loop run phi stays finite and reaches the controller as designed."""
+    preset = scenario('compensated')
+    r = simulate(with_factors(preset, {'compensator.method': method}), 2.0)
     assert np.isfinite(r.phi).all()
     assert np.abs(r.phi).max() > 0.0
-    assert np.array_equal(r.reference[:, 2], r.desired[:, 2] + np.where(r.contact, r.phi[:, 1],
-                                                                        0.0))
+    assert np.array_equal(r.reference[:, 1], r.desired[:, 1] + r.phi[:, 0])
+    if method == 'paper':  # eq. (10): a position in free space, a velocity in contact
+        phi_vx = np.where(r.contact, r.phi[:, 1], 0.0)
+        expected_x = np.where(r.contact, r.desired[:, 0], r.desired[:, 0] + r.phi[:, 1])
+        assert np.array_equal(r.reference[:, 0], expected_x)
+    else:
+        phi_vx = r.phi[:, 1]
+        assert np.array_equal(r.reference[:, 0], r.desired[:, 0])
+    assert np.array_equal(r.reference[:, 2], r.desired[:, 2] + phi_vx)
+
+
+def _sample(loop, m, raw, f_d):
+    x, y, j11, j12, j21, j22 = loop.plant.arm.kinematics(*m.q)
+    return Sample(raw, x, y, j11 * m.qd[0] + j12 * m.qd[1], j21 * m.qd[0] + j22 * m.qd[1],
+                  m.force[0], f_d, m.force[0] > loop.scenario.controller.contact_threshold)
+
+
+def test_residuals_are_the_applied_correction_times_the_gain():
+    """With an exact model the residuals are -(K/M) phi_p and -(B/M) phi_f (eqs. 15, 18, 21).
+
+    A frozen correction phi = (2 mm, 0.01 m/s) rides on the nominal cell (no model error, no
+    friction): the residual of a step, in free space and in contact, is the applied correction
+    times the gain the controller publishes (-0.2 and -1.0 m/s^2), up to what changes inside a
+    step (the wall force of an impact changes within the 5 ms; measured: within 3 % in y and
+    0.4 % in x in steady contact, 1 % (median) on the approach).
+    """
+    loop = ClosedLoop(with_factors(scenario('nominal'),
+                                   {'compensator': CompensatorConfig(mode='frozen')}))
+    loop.compensator.law.theta = (0.002, 0.01)
+    gains, period = loop.scenario.controller.gains, loop.scenario.plant.period
+    previous, rows = None, []
+    for _ in range(1000):
+        m = loop.plant.measure()
+        raw, f_d = loop.task.sample(m.t), loop.task.desired_force(m.t)
+        loop.step()
+        sample = _sample(loop, m, raw, f_d)
+        if previous is not None:
+            rows.append((m.t, previous.contact,
+                         *impedance_residuals(previous, sample, gains, period)))
+        previous = sample
+    t, contact, r_p, r_f = (np.array(c) for c in zip(*rows))
+    free, steady = ~contact, contact & (t > 0.5)
+    assert free.sum() > 10 and steady.sum() > 800
+    assert np.median(np.abs(r_p[free] / -0.2 - 1.0)) < 0.01
+    assert np.median(np.abs(r_f[free] / -1.0 - 1.0)) < 0.01
+    assert np.max(np.abs(r_p[steady] / -0.2 - 1.0)) < 0.03
+    assert np.max(np.abs(r_f[steady] / -1.0 - 1.0)) < 0.005
+
+
+def test_outer_loop_integrates_with_anti_windup():
+    """PI: the integral grows with the error, stops at the envelope bound, force in contact."""
+    config = CompensatorConfig(method='pi')
+    law = OuterLoop(config)
+    ki_y, ki_f = config.outer_loop.y_gains[1], config.outer_loop.force_gains[1]
+    free = Sample(RAW, 0.49, RAW.y - 0.001, 0.0, RAW.vy, 0.0, F_D, False)
+    touching = Sample(RAW, 0.50, RAW.y - 0.001, 0.0, RAW.vy, F_D - 2.0, F_D, True)
+    law.step(free, learn=True)
+    assert law.integrals == (pytest.approx(ki_y * 0.001 * 0.005), 0.0)
+    phi = law.step(touching, learn=True)
+    assert law.integrals[1] == pytest.approx(ki_f * 2.0 * 0.005)
+    assert phi[1] == pytest.approx(config.outer_loop.force_gains[0] * 2.0 + law.integrals[1])
+    for _ in range(200000):
+        phi = law.step(touching, learn=True)
+    assert phi[0] <= config.envelope.max_correction[0] + 1e-9
+    assert phi[1] <= config.envelope.max_correction[1] + 1e-9
+    assert law.step(free, learn=True)[1] == 0.0  # held, not applied, out of contact
+
+
+def test_relearn_fallback_passes_through_then_learns_again():
+    """A tripped guard: phi = 0 for relearn_delay, then learning again from the initial weights.
+
+    A tracker gain 250 times the default makes the learning diverge (weight norm above 100).
+    With max_relearns = 0 the first trip is final (pass-through until restart).
+    """
+    wild = with_factors(scenario('compensated'),
+                        {'compensator.learning.tracker_gains': (1.0, 1.0)})
+    delay = wild.compensator.envelope.relearn_delay
+    r = simulate(wild, 8.0)
+    trip = r.outcome.divergence_trips[0]
+    # phi returns to zero at the envelope's rate limit (no jump), then stays there
+    env = wild.compensator.envelope
+    ramp = 0.005 * max(b / rate for b, rate in zip(env.max_correction, env.max_rate))
+    paused = (r.t > trip + ramp) & (r.t < trip + delay)
+    assert paused.sum() > 150 and np.all(np.abs(r.phi[paused]) < 1e-12)
+    assert np.any(r.phi[r.t > trip + delay + 0.05] != 0.0)  # learning again
+    loop = ClosedLoop(wild)
+    initial = loop.compensator.network.weights()
+    while loop.compensator.guard.trip_count == 0:
+        loop.step()
+    assert loop.compensator.network.weights() == initial  # reset, not pinned at saturation
+    final = with_factors(wild, {'compensator.envelope.max_relearns': 0})
+    r = simulate(final, 8.0)
+    trip = r.outcome.divergence_trips[0]
+    assert len(r.outcome.divergence_trips) == 1
+    assert np.all(np.abs(r.phi[r.t > trip + ramp]) < 1e-12)

@@ -157,7 +157,8 @@ def test_bad_factors_name_the_key():
 def test_outcome_reports_divergence_stop_and_rejections():
     """simulate() tells what happened: a tripped guard, a latched stop, rejections."""
     wild = with_factors(scenario('compensated'),
-                        {'compensator.network.learning_rates': (10.0, 10.0)})
+                        {'compensator.method': 'paper',
+                         'compensator.network.learning_rates': (10.0, 10.0)})
     outcome = simulate(wild, 1.0).outcome
     assert outcome.divergence_trips and outcome.divergence_trips[0] < 0.2
     assert outcome.divergence_reason

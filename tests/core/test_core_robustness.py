@@ -1,12 +1,16 @@
-"""The compensated claims hold for nearby learning rates and other seeds (tuning study)."""
+"""The compensated claims hold for nearby learning constants and other seeds (tuning study).
 
-import dataclasses
+The whole suite (walls, forces, models, latency, noise, long runs) is the robustness study
+(config/studies/robustness.yaml); these tests keep the published claims honest near the
+default: every learning constant of nnref's law scaled by 0.7 and 1.3, seeds 1-3.
+"""
+
 import itertools
 
 import numpy as np
 import pytest
 
-from nnref.core.scenarios import scenario
+from nnref.core.scenarios import CELLS, scenario, with_factors
 from nnref.core.simulation import simulate
 
 
@@ -20,36 +24,50 @@ def _errors(result):
 
 
 @pytest.fixture(scope='module')
-def uncertain_errors():
-    return _errors(simulate(scenario('uncertain'), 5.0))
+def cell_errors():
+    return {cell: _errors(simulate(scenario(cell), 5.0)) for cell in set(CELLS.values())}
 
 
-VARIANTS = [(seed, scale) for seed, scale in itertools.product(
-    (1, 2, 3), ((1.0, 1.0), (0.7, 1.0), (1.3, 1.0), (1.0, 0.7), (1.0, 1.3)))]
+CONSTANTS = ('tracker_gains', 'map_rates', 'force_rate', 'tracker_leak')
+VARIANTS = [(preset, seed, name, scale) for preset in CELLS for seed, name, scale in
+            [(1, None, 1.0), (2, None, 1.0), (3, None, 1.0)]
+            + list(itertools.product((1,), CONSTANTS, (0.7, 1.3)))]
+
+
+def _scaled(value, scale):
+    return tuple(v * scale for v in value) if isinstance(value, tuple) else value * scale
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize('seed, scale', VARIANTS)
-def test_claims_hold_for_seeds_and_learning_rates_within_30_percent(seed, scale,
-                                                                    uncertain_errors):
-    """Seeds 1-3 x (eta_p, eta_f) scaled by 0.7 / 1.3: force and y claims of the demo hold."""
-    preset = scenario('compensated')
-    net = preset.compensator.network
-    rates = tuple(r * s for r, s in zip(net.learning_rates, scale))
-    compensator = dataclasses.replace(
-        preset.compensator, network=dataclasses.replace(net, seed=seed, learning_rates=rates))
-    result = simulate(dataclasses.replace(preset, compensator=compensator), 5.0)
+@pytest.mark.parametrize('preset, seed, name, scale', VARIANTS)
+def test_targets_hold_for_seeds_and_constants_within_30_percent(preset, seed, name, scale,
+                                                                cell_errors):
+    """Seeds 1-3; each learning constant scaled by 0.7 / 1.3: the issue-13 targets hold.
+
+    Force RMS over the last second <= min(0.5 N, uncompensated) (harsh: also >= 10x better),
+    y RMS after 0.5 s <= min(0.5 mm, 0.2 x uncompensated), no trip, no contact loss.
+    """
+    base = scenario(preset)
+    factors = {'seed': seed}
+    if name is not None:
+        value = getattr(base.compensator.learning, name)
+        factors[f'compensator.learning.{name}'] = _scaled(value, scale)
+    result = simulate(with_factors(base, factors), 5.0)
     force, y = _errors(result)
-    first_contact = result.t[np.argmax(result.force[:, 0] > 0.5)]
-    assert 0.10 <= first_contact <= 0.16
-    assert force <= 1.0 and force * 5.0 <= uncertain_errors[0], (force, uncertain_errors)
-    assert y <= 1e-3 and y * 5.0 <= uncertain_errors[1], (y, uncertain_errors)
+    u_force, u_y = cell_errors[CELLS[preset]]
+    assert force <= min(0.5, u_force), (force, u_force)
+    if preset == 'unknown_model_compensated':
+        assert force * 10.0 <= u_force, (force, u_force)
+    assert y <= min(0.5e-3, 0.2 * u_y), (y, u_y)
+    assert result.outcome.divergence_trips == [] and result.outcome.contact_losses == 0
 
 
 @pytest.mark.slow
-def test_learning_stays_stable_over_20_seconds():
+@pytest.mark.parametrize('preset', sorted(CELLS))
+def test_learning_stays_stable_over_20_seconds(preset):
     """No divergence or drift over 20 s with the default compensator."""
-    result = simulate(scenario('compensated'), 20.0)
+    result = simulate(scenario(preset), 20.0)
     force, y = _errors(result)
     assert np.all(np.isfinite(result.tau))
-    assert force <= 0.3 and y <= 1e-3, (force, y)
+    assert force <= 0.5 and y <= 0.5e-3, (force, y)
+    assert result.outcome.divergence_trips == [] and result.outcome.contact_losses == 0

@@ -4,11 +4,17 @@ from dataclasses import replace
 
 import pytest
 
-from nnref.core.compensator import CompensatorConfig, InputScaling, TrainingSignalConfig
+from nnref.core.compensator import (
+    CompensatorConfig,
+    InputScaling,
+    LearningConfig,
+    TrainingSignalConfig,
+)
 from nnref.core.controller import ControllerConfig, ImpedanceGains, NominalModel
 from nnref.core.friction import JointFriction
 from nnref.core.model import TwoLinkParameters
 from nnref.core.network import NetworkConfig
+from nnref.core.outer_loop import OuterLoopConfig
 from nnref.core.plant import PlantConfig, SensorConfig
 from nnref.core.trajectory import TaskConfig
 from nnref.core.wall import Wall
@@ -56,7 +62,10 @@ BAD = [
     (NetworkConfig, {'momentum': -0.1}, 'momentum'),
     (NetworkConfig, {'init_scale': -0.1}, 'init_scale'),
     (TrainingSignalConfig, {'contact_signal': 'force_jerk'}, 'contact_signal'),
-    (TrainingSignalConfig, {'free_space_scale': 0.0}, 'free_space_scale'),
+    (LearningConfig, {'tracker_gains': (0.004, -1.0)}, 'tracker_gains'),
+    (LearningConfig, {'normalization': 0.0}, 'normalization'),
+    (OuterLoopConfig, {'y_gains': (1.0,)}, 'y_gains'),
+    (CompensatorConfig, {'method': 'oracle'}, 'method'),
     (NominalModel, {'inertia_scale': 0.0}, 'inertia_scale'),
     (NominalModel, {'bias_scale': -1.0}, 'bias_scale'),
     (InputScaling, {'force': 0.0}, 'force'),

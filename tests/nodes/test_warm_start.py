@@ -16,7 +16,9 @@ def test_save_then_warm_start_continues_from_the_saved_weights(tmp_path):
                         overrides={'compensator': {'weights.save_path': str(path)}})
     assert learned.steps == 400
     saved = json.loads(path.read_text())
-    assert saved['hidden'] == 6 and len(saved['w1']) == 6 and len(saved['w2']) == 2
+    # nnref's law: 6 hidden units on 7 inputs (+ bias), 3 outputs (phi_p, phi_f, force)
+    assert saved['hidden'] == 6 and len(saved['w1']) == 6 and len(saved['w2']) == 3
+    assert len(saved['w1'][0]) == 8
 
     warm = run_graph('compensated', 0.5, timeout=60.0,
                      overrides={'compensator': {'weights.load_path': str(path)}}).result

@@ -263,9 +263,10 @@ def test_envelope_clamps_magnitude_and_rate():
 
 
 def test_divergence_guard_freezes_and_falls_back():
-    """A huge learning rate blows the weights up: trip, restore the last good, stay finite."""
+    """A huge learning rate blows the weights up: trip, freeze (last good) or pass through."""
     for fallback in ('last_good', 'pass_through'):
-        config = CompensatorConfig(network=NetworkConfig(learning_rates=(50.0, 50.0)),
+        config = CompensatorConfig(method='paper',
+                                   network=NetworkConfig(learning_rates=(50.0, 50.0)),
                                    envelope=EnvelopeConfig(fallback=fallback))
         comp = ReferenceCompensator(config)
         tripped_at = None
@@ -275,7 +276,8 @@ def test_divergence_guard_freezes_and_falls_back():
             if comp.guard.tripped and tripped_at is None:
                 tripped_at, frozen = k, comp.network.weights()
         assert tripped_at is not None and comp.guard.trip_count == 1
-        assert comp.network.weights() == frozen  # learning frozen at the last good weights
-        assert comp.guard.healthy(*frozen)
+        assert comp.network.weights() == frozen  # learning frozen
+        if fallback == 'last_good':
+            assert comp.guard.healthy(*frozen)  # ... at the last good weights
         if fallback == 'pass_through':
             assert comp.phi == (0.0, 0.0) and out == desired

@@ -40,10 +40,11 @@ def test_divergence_guard_in_the_graph_equals_the_core():
     """A learning rate 10^4 times too large trips the guard; graph and core agree."""
     rates = [10.0, 10.0]
     run = run_graph('compensated', 1.0, timeout=60.0,
-                    overrides={'compensator': {'network.learning_rates': rates}})
+                    overrides={'compensator': {'method': 'paper',
+                                               'network.learning_rates': rates}})
     preset = scenario('compensated')
     core = simulate(replace(preset, compensator=CompensatorConfig(
-        network=NetworkConfig(learning_rates=tuple(rates)))), 1.0)
+        method='paper', network=NetworkConfig(learning_rates=tuple(rates)))), 1.0)
     _assert_equal(run, core)
     counters = run.counters['compensator']
     assert counters['divergence_trips'] == 1

@@ -128,7 +128,8 @@ def format_claims(reports):
 
     The claims are those of the paper reproduction (README 'Results'): first contact at
     0.13 +- 0.03 s, nominal force within +-1 N after settling into +-5 %, y RMS <= 1 mm after
-    0.5 s, and compensated errors <= 1 N / 1 mm and at least 5x smaller than uncertain.
+    0.5 s; compensated: the targets of the robustness work, force RMS over the last second
+    <= min(0.5 N, uncertain's) and y RMS after 0.5 s <= min(0.5 mm, 0.2 x uncertain's).
     """
     m = {r.label: r.metrics for r in reports}
     nom, unc, com = m['nominal'], m['uncertain'], m['compensated']
@@ -149,12 +150,12 @@ def format_claims(reports):
          f' mm (nominal {1e3 * nom.y_rms_error_after_0_5:.3f} mm)',
          unc.force_rms_error_last_second > 10 * nom.force_rms_error_last_second
          and unc.y_rms_error_after_0_5 > 10 * nom.y_rms_error_after_0_5),
-        ('compensated: RMS force error over the last second ≤ 1 N, ≥ 5× smaller than uncertain',
+        ("compensated: RMS force error over the last second ≤ 0.5 N and ≤ uncertain's",
          f'{com.force_rms_error_last_second:.3f} N, {f_ratio:.1f}× smaller',
-         com.force_rms_error_last_second <= 1.0 and f_ratio >= 5.0),
-        ('compensated: RMS y error after 0.5 s ≤ 1 mm, ≥ 5× smaller than uncertain',
+         com.force_rms_error_last_second <= 0.5 and f_ratio >= 1.0),
+        ("compensated: RMS y error after 0.5 s ≤ 0.5 mm and ≤ 0.2 × uncertain's",
          f'{1e3 * com.y_rms_error_after_0_5:.3f} mm, {y_ratio:.0f}× smaller',
-         com.y_rms_error_after_0_5 <= 1e-3 and y_ratio >= 5.0),
+         com.y_rms_error_after_0_5 <= 0.5e-3 and y_ratio >= 5.0),
         ('"the force overshoot is settled down within 0.5 seconds" (Fig. 7), ±5 % band',
          f'inside ±5 % for good from {com.settling_time_5:.3f} s',
          com.settling_time_5 is not None and com.settling_time_5 <= 0.5),

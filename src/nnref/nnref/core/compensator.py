@@ -3,11 +3,16 @@
 The compensator sits in front of the sealed controller. It reads the raw desired trajectory
 and the robot's sensors, learns online, and hands the controller a rewritten reference. The
 controller's law stays exactly eq. (10) with phi = 0; the rewritten reference makes it compute
-what eq. (10) gives with the network outputs phi_p, phi_f:
+what eq. (10) gives with the correction phi = (phi_p, phi_f):
 
     y reference  y'_d = y_d + phi_p           ->  K_p (eps + phi_p)         (eq. 10, V_p)
     x, contact   x'_e velocity + phi_f        ->  B (E_dot + phi_f)         (eq. 10, V_f)
-    x, free      x'_e position + phi_f        ->  K (E + phi_f)             (eq. 10, V_f)
+    x, free      x'_e position + phi_f        ->  K (E + phi_f)             (eq. 10, 'paper')
+    x, free      x'_e velocity + phi_f        ->  B (E_dot + phi_f)         ('network', 'pi')
+
+``method`` chooses who computes phi: 'network' (nnref's law, ``nnref.core.learning``),
+'paper' (the paper as printed) or 'pi' (a classical PI outer loop, ``nnref.core.outer_loop``).
+Every method goes through the same envelope and divergence guard (``nnref.core.envelope``).
 """
 
 from dataclasses import dataclass, replace
@@ -15,18 +20,22 @@ import json
 import math
 
 from nnref.core.controller import ImpedanceGains
-from nnref.core.envelope import CorrectionEnvelope, DivergenceGuard, EnvelopeConfig
+from nnref.core.envelope import CorrectionEnvelope, DivergenceGuard, EnvelopeConfig, weight_norm
+from nnref.core.learning import NnrefLaw, PaperLaw, Sample
 from nnref.core.model import TwoLinkArm, TwoLinkParameters
-from nnref.core.network import NetworkConfig, NeuralNetwork
+from nnref.core.network import NetworkConfig
+from nnref.core.outer_loop import OuterLoop, OuterLoopConfig
 from nnref.core.schema import check, param, section
 from nnref.core.timing import period_param
 
 MODES = ('learn', 'frozen', 'off')
-CONTACT_SIGNALS = ('force_error', 'force_rate', 'force_pd')
+METHODS = ('network', 'paper', 'pi')
+CONTACT_SIGNALS = ('force_error', 'force_rate')
+LAWS = {'network': NnrefLaw, 'paper': PaperLaw, 'pi': OuterLoop}
 
 
 def rewrite_reference(raw, phi_p, phi_f, in_contact):
-    """Map (raw reference, phi) to the reference the sealed controller gets (eq. 10).
+    """Map (raw reference, phi) to the reference the sealed controller gets, as eq. (10).
 
     phi_p [m] shifts the desired y position; phi_f shifts the x reference: its position [m] in
     free space, its velocity [m/s] in contact space.
@@ -36,35 +45,72 @@ def rewrite_reference(raw, phi_p, phi_f, in_contact):
     return replace(raw, y=raw.y + phi_p, x=raw.x + phi_f)
 
 
+def rewrite_velocity(raw, phi_p, phi_f):
+    """Map (raw reference, phi) to the controller's reference with phi_f always a velocity.
+
+    phi_f [m/s] shifts the velocity of the x reference in free space and in contact alike, so
+    it adds B phi_f / M to the controller's acceleration command on both sides of a contact
+    switch (beyond the paper; see ``nnref.core.learning``).
+    """
+    return replace(raw, y=raw.y + phi_p, vx=raw.vx + phi_f)
+
+
 @dataclass(frozen=True)
 class TrainingSignalConfig:
-    """Constants of the training signals of eqs. (19)-(22).
+    """Training signals of the paper's law (method 'paper'), eqs. (18)-(22).
 
     Position direction (from eq. 18): v_p = [eps_dd] + (B eps_dot + K eps) / M.
     Force direction, free space (eq. 21): v_f = [E_dd] + (b E_dot + k E + F_d) / m.
-    Force direction, contact (eqs. 19 and 22): v_f = F_d - F_e ('force_error', eq. 19),
-    dF_d/dt - dF_e/dt ('force_rate', eq. 22 as printed) or, by default, their combination
-    (F_d - F_e) + rate_gain (dF_d/dt - dF_e/dt) ('force_pd', eq. 19 + rate_gain * eq. 22):
-    eq. 19 alone makes the network a pure integrator of the force error that diverges above
-    small learning rates; the rate term adds damping (see docs/paper_map.md).
-    The bracketed acceleration terms are finite differences of the measured velocity errors
-    and are used when ``acceleration_terms`` is true. v_f in free space is multiplied by
-    ``free_space_scale`` (default B / K = 100 / 2500): phi_f acts through K in free space but
-    through B in contact, and the scale gives both phases the same learning-loop gain.
-    The gains M, B, K, m, b, k are the controller's published gains (``CompensatorConfig.gains``:
-    the integrator knows them; the controller does not know the network).
+    Force direction, contact: v_f = F_d - F_e ('force_error', eq. 19) or dF_d/dt - dF_e/dt
+    ('force_rate', eq. 22, backward difference). The bracketed acceleration terms are finite
+    differences of the measured velocity errors, used when ``acceleration_terms`` is true.
+    The gains are the controller's published gains (``CompensatorConfig.gains``).
     """
 
-    contact_signal: str = param('force_pd', 'v_f in contact: eq. (19), eq. (22) or both',
-                                choices=CONTACT_SIGNALS)
-    acceleration_terms: bool = param(True, 'include finite-difference acceleration errors in v')
-    free_space_scale: float = param(0.04, 'scale of v_f in free space', low=0.0, open_low=True,
-                                    high=1e9)
-    rate_gain: float = param(0.015, "gain of the force-rate term of 'force_pd'", unit='s',
-                             low=0.0, high=1e9)
+    contact_signal: str = param('force_error', "v_f in contact of method 'paper': eq. (19) "
+                                'or eq. (22)', choices=CONTACT_SIGNALS)
+    acceleration_terms: bool = param(True, "include finite-difference acceleration errors in "
+                                     "v (method 'paper')")
 
     def __post_init__(self):
         """Validate the training-signal constants."""
+        check(self)
+
+
+@dataclass(frozen=True)
+class LearningConfig:
+    """Constants of nnref's law (method 'network'; ``nnref.core.learning``).
+
+    tracker_gains: per step, the tracker moves (phi_p, phi_f) by this times the residual
+        [m or m/s per m/s^2]; with the residual's gain K/M = B/M = 100 /s^2 the loop gain per
+        step is 100 times it (below 0.62 stays stable with up to 2 steps of reference latency).
+    tracker_leak: fraction of the tracker state given back to the network per step.
+    map_rates: normalized-LMS rates of the network's (phi_p, phi_f) outputs: the fraction of
+        the needed correction learned per step at the current input.
+    force_rate: the same for the force-tracking output (F_d - F_e) / B in contact.
+    normalization: eps of the normalized LMS step (keeps it finite at zero gradient).
+    feature_scale: W1 is drawn uniformly in [-s, s] (random features), W2 starts at zero.
+    direction_scale: the direction input is tanh(yd_d / direction_scale) [m/s].
+    free_space_learning: learn phi_f in free space too (eq. 21).
+    """
+
+    tracker_gains: tuple = param((0.004, 0.003), 'tracker step per residual (y, x)', unit='s^2',
+                                 low=0.0, high=1.0)
+    tracker_leak: float = param(0.01, 'tracker leak per step', low=0.0, high=1.0)
+    map_rates: tuple = param((0.1, 0.02), 'normalized rates of the network outputs (y, x)',
+                             low=0.0, high=1.0)
+    force_rate: float = param(0.01, 'normalized rate of the force-tracking output', low=0.0,
+                              high=1.0)
+    normalization: float = param(1e-3, 'eps of the normalized update', low=0.0,
+                                 open_low=True, high=1e3)
+    feature_scale: float = param(0.5, 'initial W1 uniform in [-s, s] (W2 starts at zero)',
+                                 low=0.0, high=100.0)
+    direction_scale: float = param(0.005, 'scale of the direction input tanh(yd_d / s)',
+                                   unit='m/s', low=0.0, open_low=True, high=1e3)
+    free_space_learning: bool = param(False, 'learn phi_f in free space too (eq. 21)')
+
+    def __post_init__(self):
+        """Validate the constants."""
         check(self)
 
 
@@ -98,9 +144,12 @@ class InputScaling:
 class CompensatorConfig:
     """Configuration of the reference compensator.
 
-    mode: 'learn' (learn online and compensate), 'frozen' (compensate with the current
-        weights, no learning), 'off' (learning off: the raw trajectory passes unchanged).
-    gains: the sealed controller's published impedance gains (the training signal's M, B, K).
+    mode: 'learn' (learn online and compensate), 'frozen' (compensate, no learning), 'off'
+        (the raw trajectory passes unchanged).
+    method: 'network' (nnref's law), 'paper' (the paper as printed), 'pi' (PI outer loop).
+    network: the paper's network constants (method 'paper'; 'network' takes its size and seed).
+    gains: the sealed controller's published impedance gains (the training signals' M, B, K).
+    training: the paper's training signals; learning: nnref's law; outer_loop: the PI gains.
     contact_threshold: contact space when the measured F_x exceeds it [N]; set it to the
         sealed controller's published threshold.
     link_lengths: used for forward kinematics of the measured joint angles.
@@ -109,9 +158,13 @@ class CompensatorConfig:
 
     mode: str = param('learn', 'learn, frozen (no learning) or off (raw trajectory passes)',
                       choices=MODES)
+    method: str = param('network', "who computes phi: network (nnref's law), paper (as "
+                        'printed) or pi (outer loop)', choices=METHODS)
     network: NetworkConfig = section(NetworkConfig, 'the network of eqs. (23)-(26)')
     gains: ImpedanceGains = section(ImpedanceGains, "the controller's published gains")
-    training: TrainingSignalConfig = section(TrainingSignalConfig, 'training signals')
+    training: TrainingSignalConfig = section(TrainingSignalConfig, "the paper's signals")
+    learning: LearningConfig = section(LearningConfig, "nnref's law")
+    outer_loop: OuterLoopConfig = section(OuterLoopConfig, 'the PI outer loop')
     scaling: InputScaling = section(InputScaling, 'network input scales')
     contact_threshold: float = param(0.5, 'contact space when the measured F_x exceeds it',
                                      unit='N', low=0.0, high=1e9)
@@ -124,107 +177,105 @@ class CompensatorConfig:
         """Validate the configuration."""
         check(self)
         if self.network.inputs != 6 or self.network.outputs != 2:
-            raise ValueError('the compensator network has 6 inputs and 2 outputs')
+            raise ValueError("the paper's compensator network has 6 inputs and 2 outputs")
 
 
 class ReferenceCompensator:
-    """Online neural compensation at the desired-trajectory level."""
+    """Online reference compensation by ``config.method``, inside the envelope and guard."""
 
     def __init__(self, config=CompensatorConfig()):
-        """Create the network with seeded initial weights."""
+        """Create the method's law (seeded initial weights)."""
         self.config = config
-        self.network = NeuralNetwork(config.network)
+        self.law = LAWS[config.method](config)
         self._kin = TwoLinkArm(TwoLinkParameters(link_lengths=config.link_lengths))
-        self._previous = None  # (eps_dot, E_dot, F_d - F_e) of the last step
         self.phi = (0.0, 0.0)  # (phi_p, phi_f)
-        self.training_signal = (0.0, 0.0)
         self.in_contact = False
         self.envelope = CorrectionEnvelope(config.envelope)
         self.guard = DivergenceGuard(config.envelope)
-        self.guard.remember(self.network)
+        self._rearm_step = None  # step count at which a 'relearn' fallback learns again
+        self._steps = 0
+        if self.network is not None:
+            self.guard.remember(self.network)
+
+    @property
+    def network(self):
+        """The law's network (None for the PI outer loop)."""
+        return self.law.network
+
+    @property
+    def training_signal(self):
+        """The law's training signal of the last step (see the law)."""
+        return self.law.training_signal
+
+    def weight_norm(self):
+        """Return the Frobenius norm of the network's weights (0 without a network)."""
+        net = self.network
+        return 0.0 if net is None else weight_norm(net.w1, net.w2)
 
     def step(self, measurement, raw, desired_force):
-        """Return the rewritten reference for one control step and update the network.
+        """Return the rewritten reference for one control step and learn.
 
         measurement: ``Measurement`` of this step; raw: the raw desired ``ReferencePoint`` of
-        this step; desired_force: F_d [N]. The training signal of this step judges the output
-        of the previous step, so the update (eq. 25) uses the previous forward pass, then the
-        network is evaluated at this step's input.
+        this step; desired_force: F_d [N]. The law learns from what its previous output did
+        (the residual or training signal of this step), then computes this step's phi.
         """
         c = self.config
         if c.mode == 'off':
             return raw
+        self._steps += 1
         q1, q2 = measurement.q
         qd1, qd2 = measurement.qd
         fx = measurement.force[0]
         x, y, j11, j12, j21, j22 = self._kin.kinematics(q1, q2)
-        vx = j11 * qd1 + j12 * qd2
-        vy = j21 * qd1 + j22 * qd2
-        eps, eps_dot = raw.y - y, raw.vy - vy
-        big_e, big_e_dot = raw.x - x, raw.vx - vx
-        force_error = desired_force - fx
-        contact = fx > c.contact_threshold
-        v = self._training_signal(eps, eps_dot, big_e, big_e_dot, force_error, contact,
-                                  desired_force)
-        self._previous = (eps_dot, big_e_dot, force_error)
-        self.training_signal = v
+        sample = Sample(raw, x, y, j11 * qd1 + j12 * qd2, j21 * qd1 + j22 * qd2, fx,
+                        desired_force, fx > c.contact_threshold)
+        self.in_contact = sample.contact
         guard = self.guard
-        if c.mode == 'learn' and self.network._input is not None and not guard.tripped:
-            self.network.update(v)
-            if guard.healthy(self.network.w1, self.network.w2):
-                guard.remember(self.network)
-            else:
-                guard.trip(self.network, 'weights not finite or above the norm bound')
-        self.in_contact = contact
-        if guard.tripped and c.envelope.fallback == 'pass_through':
-            self.phi = self.envelope.apply((0.0, 0.0))
-            return rewrite_reference(raw, self.phi[0], self.phi[1], contact)
-        s = c.scaling
-        u = (raw.y / s.position, raw.vy / s.velocity, raw.ay / s.acceleration,
-             force_error / s.force, eps / s.error, eps_dot / s.error_rate)
-        phi = self.network.forward(u)
-        if not (math.isfinite(phi[0]) and math.isfinite(phi[1])):
-            if not guard.tripped:
-                guard.trip(self.network, 'network output not finite')
+        if guard.tripped and self._rearm_step is not None and self._steps >= self._rearm_step:
+            guard.rearm()
+            self._rearm_step = None
+        learn = c.mode == 'learn' and not guard.tripped
+        phi = self.law.step(sample, learn)
+        if not guard.tripped:
+            net = self.network
+            if not (math.isfinite(phi[0]) and math.isfinite(phi[1])):
+                self._trip('output not finite')
+            elif net is not None and not guard.healthy(net.w1, net.w2):
+                self._trip('weights not finite or above the norm bound')
+            elif net is not None and learn and c.envelope.fallback == 'last_good':
+                guard.remember(net)
+        if guard.tripped and c.envelope.fallback != 'last_good':
+            phi = (0.0, 0.0)
+        elif not (math.isfinite(phi[0]) and math.isfinite(phi[1])):
             phi = (0.0, 0.0)
         phi_p, phi_f = self.phi = self.envelope.apply(phi)
-        return rewrite_reference(raw, phi_p, phi_f, contact)
+        if self.law.velocity_channel:
+            return rewrite_velocity(raw, phi_p, phi_f)
+        return rewrite_reference(raw, phi_p, phi_f, sample.contact)
 
-    def _training_signal(self, eps, eps_dot, big_e, big_e_dot, force_error, contact, f_d):
-        """Return v = [v_position, v_force] of eqs. (19)-(22)."""
-        t, g = self.config.training, self.config.gains
-        prev = self._previous
-        use_acc = t.acceleration_terms and prev is not None
-        inv_dt = 1.0 / self.config.period
-        v_p = (g.position_damping * eps_dot + g.position_stiffness * eps) / g.position_mass
-        if use_acc:
-            v_p += (eps_dot - prev[0]) * inv_dt
-        if not contact:
-            v_f = (g.force_damping * big_e_dot + g.free_space_stiffness * big_e
-                   + f_d) / g.force_mass
-            if use_acc:
-                v_f += (big_e_dot - prev[1]) * inv_dt
-            v_f *= t.free_space_scale
-        elif t.contact_signal == 'force_error':
-            v_f = force_error
-        elif t.contact_signal == 'force_pd':
-            v_f = force_error
-            if prev is not None:
-                v_f += t.rate_gain * (force_error - prev[2]) * inv_dt
-        else:
-            v_f = 0.0 if prev is None else (force_error - prev[2]) * inv_dt
-        return (v_p, v_f)
+    def _trip(self, reason):
+        """Trip the guard and fall back as ``envelope.fallback`` says."""
+        env = self.config.envelope
+        self.guard.trip(self.network, reason)
+        if env.fallback == 'relearn' and self.guard.trip_count <= env.max_relearns:
+            self.law.reset()
+            self._rearm_step = self._steps + max(1, int(round(env.relearn_delay
+                                                              / self.config.period)))
 
     def save_weights(self, path):
         """Write the network weights and shape to a JSON file (warm start)."""
+        if self.network is None:
+            raise ValueError(f'method {self.config.method!r} has no network weights to save')
         w1, w2 = self.network.weights()
-        n = self.config.network
+        n = self.network.config
         with open(path, 'w', encoding='utf-8') as f:
             json.dump({'format': 'nnref-weights-1', 'inputs': n.inputs, 'hidden': n.hidden,
                        'outputs': n.outputs, 'w1': w1, 'w2': w2}, f, indent=1)
 
     def load_weights(self, path):
         """Load weights saved by ``save_weights``; ValueError on a malformed file."""
+        if self.network is None:
+            raise ValueError(f'method {self.config.method!r} has no network weights to load')
         try:
             with open(path, encoding='utf-8') as f:
                 data = json.load(f)

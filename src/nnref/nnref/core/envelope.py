@@ -7,8 +7,10 @@ The compensator's own protection, before anything reaches the sealed controller:
   bit for bit.
 - ``DivergenceGuard`` watches the network: non-finite weights or outputs, or a weight norm
   above ``max_weight_norm``, trip it. Tripped, learning is frozen and the compensator falls
-  back to the last good weights ('last_good') or passes the raw trajectory through
-  ('pass_through'); it stays tripped until restart.
+  back to the last good weights ('last_good'), passes the raw trajectory through
+  ('pass_through', until restart) or passes it through for ``relearn_delay`` and then learns
+  again from the initial weights ('relearn', the default; after ``max_relearns`` trips it
+  stays in pass-through). Restoring saturated "last good" weights would keep phi pinned.
 
 The defaults never bind a normal run (the compensated 20 s run stays below a tenth of each).
 """
@@ -18,7 +20,7 @@ import math
 
 from nnref.core.schema import check, param
 
-FALLBACKS = ('last_good', 'pass_through')
+FALLBACKS = ('relearn', 'last_good', 'pass_through')
 
 
 @dataclass(frozen=True)
@@ -28,7 +30,9 @@ class EnvelopeConfig:
     max_correction: (|phi_p| [m], |phi_f| [m in free space, m/s in contact]) bounds.
     max_rate: largest change of (phi_p, phi_f) per control step.
     max_weight_norm: Frobenius norm of all weights above which the network has diverged.
-    fallback: what a tripped guard does: 'last_good' weights, frozen, or 'pass_through'.
+    fallback: what a tripped guard does: 'relearn', 'last_good' weights (frozen) or
+        'pass_through' (see the module docstring); relearn_delay [s], max_relearns: of
+        'relearn'.
     """
 
     max_correction: tuple = param((0.1, 0.5), 'bounds of |phi_p| [m] and |phi_f| [m or m/s]',
@@ -37,8 +41,13 @@ class EnvelopeConfig:
                             low=0.0, open_low=True, high=1e9)
     max_weight_norm: float = param(100.0, 'weight norm above which the network has diverged',
                                    low=0.0, open_low=True, high=1e9)
-    fallback: str = param('last_good', 'after divergence: last_good weights (frozen) or '
-                          'pass_through the raw trajectory', choices=FALLBACKS)
+    fallback: str = param('relearn', 'after divergence: relearn (pass through, then learn '
+                          'again from the initial weights), last_good weights (frozen) or '
+                          'pass_through', choices=FALLBACKS)
+    relearn_delay: float = param(1.0, "pass-through time before 'relearn' learns again",
+                                 unit='s', low=0.0, high=3600.0)
+    max_relearns: int = param(3, "trips after which 'relearn' stays in pass-through", low=0,
+                              high=1000)
 
     def __post_init__(self):
         """Validate the bounds."""
@@ -98,8 +107,12 @@ class DivergenceGuard:
         self.good = network.weights()
 
     def trip(self, network, reason):
-        """Trip: record the reason and restore the last good weights (if any)."""
+        """Trip: record the reason; with fallback 'last_good' restore the last good weights."""
         self.tripped, self.reason = True, reason
         self.trip_count += 1
-        if self.good is not None:
+        if self.config.fallback == 'last_good' and self.good is not None and network is not None:
             network.set_weights(*self.good)
+
+    def rearm(self):
+        """Watch again after a 'relearn' pause (the trip count and reason are kept)."""
+        self.tripped = False

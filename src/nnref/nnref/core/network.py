@@ -32,18 +32,26 @@ class NetworkConfig:
     seed: seed of the weight initialization.
     """
 
-    inputs: int = param(6, 'network inputs (without the bias input)', low=1, high=256)
     hidden: int = param(6, 'hidden units (paper: 6)', low=1, high=256)
-    outputs: int = param(2, 'linear outputs', low=1, high=256)
-    learning_rates: tuple = param((1e-3, 7e-4), 'eta per output [phi_p, phi_f] (eq. 25)',
+    learning_rates: tuple = param((1e-3, 3e-4), 'eta per output [phi_p, phi_f] (eq. 25)',
                                   low=0.0, high=1e9, length=None)
     momentum: float = param(0.9, 'alpha of eq. (25)', low=0.0, high=1.0, open_high=True)
     init_scale: float = param(0.03, 'initial weights uniform in [-s, s]', low=0.0, high=100.0)
     seed: int = param(1, 'seed of the initial weights', low=0, high=2**31 - 1)
+    inputs: int = 6
+    outputs: int = 2
 
     def __post_init__(self):
-        """Validate the shape and learning constants."""
+        """Validate the shape and learning constants (the shape is not a parameter).
+
+        ``inputs`` and ``outputs`` follow from what the network is used for (the compensator
+        sets them per method), so they are plain fields, not configuration parameters.
+        """
         check(self)
+        for name in ('inputs', 'outputs'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 256:
+                raise ValueError(f'NetworkConfig.{name} must be an integer in [1, 256]: {value!r}')
         if len(self.learning_rates) != self.outputs:
             raise ValueError(f'NetworkConfig.learning_rates needs {self.outputs} values (one per '
                              f'output), got {len(self.learning_rates)}')
@@ -100,11 +108,39 @@ class NeuralNetwork:
         d phi_j / d W2[j][i] = h_i and d phi_j / d W1[i][k] = W2[j][i] f'(a_i) u_k, with
         f'(a) = (1 - f(a)^2) / 2. Gradients use the weights that produced the last output.
         """
+        self._apply([eta * vj for eta, vj in zip(self.config.learning_rates, v)])
+
+    def normalized_update(self, errors, rates, eps):
+        """Move each output j at the last input by about rates[j] * errors[j] (normalized LMS).
+
+        The step of output j is rates[j] * errors[j] * (d phi_j / d w) / (eps + |d phi_j/dw|^2),
+        so that its own first-order change at the last input is rates[j] / (1 + eps / |.|^2)
+        of errors[j], whatever the size of the activations (beyond the paper: eq. 25 with the
+        learning rate normalized by the gradient norm). The steps of all outputs are summed and
+        applied as one eq. (25) step (momentum ``config.momentum``).
+        """
+        ub, hb = self._need_forward()
+        uu = sum(x * x for x in ub)
+        hh = sum(h * h for h in hb)
+        ev = []
+        for row, rate, error in zip(self.w2, rates, errors):
+            gain = sum((w * 0.5 * (1.0 - h * h)) ** 2 for w, h in zip(row, hb[:-1]))
+            ev.append(rate * error / (eps + hh + uu * gain))
+        self._apply(ev)
+
+    def has_forward(self):
+        """Return True once a forward pass was made since creation or ``set_weights``."""
+        return self._input is not None
+
+    def _need_forward(self):
         if self._input is None:
             raise RuntimeError('update() needs a forward() first')
-        ub, hb = self._input, self._hidden
+        return self._input, self._hidden
+
+    def _apply(self, ev):
+        """Apply Delta w = ev_j d phi_j / d w + alpha Delta w(t - 1) at the last forward pass."""
+        ub, hb = self._need_forward()
         alpha = self.config.momentum
-        ev = [eta * vj for eta, vj in zip(self.config.learning_rates, v)]
         if self.kernel == 'c':
             _network.update(self.w1, self.w2, self.dw1, self.dw2, ub, hb, ev, alpha)
             return

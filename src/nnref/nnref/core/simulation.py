@@ -26,7 +26,6 @@ import numpy as np
 
 from nnref.core.compensator import ReferenceCompensator
 from nnref.core.controller import ImpedanceController
-from nnref.core.envelope import weight_norm
 from nnref.core.plant import Plant
 from nnref.core.signals import ReferencePoint
 from nnref.core.supervisor import ControllerSupervisor
@@ -196,8 +195,7 @@ def simulate(scenario, duration=5.0, plant_kernel='auto'):
                 trips = loop.compensator.guard.trip_count
                 outcome.divergence_trips.append(m.t)
             if k % NORM_EVERY == 0:
-                network = loop.compensator.network
-                norm = weight_norm(network.w1, network.w2)
+                norm = loop.compensator.weight_norm()
                 outcome.max_weight_norm = max(outcome.max_weight_norm, norm)
         touching = true_force[0] > threshold
         if touching and outcome.first_contact is None:
@@ -226,5 +224,5 @@ def _summarize(loop, outcome):
         outcome.divergence_reason = comp.guard.reason
         outcome.corrections_clamped = comp.envelope.clamped
         outcome.correction_rate_clamped = comp.envelope.rate_clamped
-        outcome.final_weight_norm = weight_norm(comp.network.w1, comp.network.w2)
+        outcome.final_weight_norm = comp.weight_norm()
         outcome.max_weight_norm = max(outcome.max_weight_norm, outcome.final_weight_norm)

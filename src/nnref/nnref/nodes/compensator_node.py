@@ -58,6 +58,12 @@ class CompensatorOptions:
         check(self)
 
 
+FALLBACK_TEXT = {'relearn': 'raw trajectory passed through, then learning again from the '
+                            'initial weights',
+                 'last_good': 'last good weights in use',
+                 'pass_through': 'raw trajectory passed through until restart'}
+
+
 class CompensatorNode(NnrefNode):
     """Rewrites /desired_trajectory into /controller/reference_trajectory (eq. 10 via phi).
 
@@ -170,9 +176,10 @@ class CompensatorNode(NnrefNode):
         phi_p, phi_f = comp.phi if self.config.mode != 'off' else (0.0, 0.0)
         if comp.guard.tripped and not tripped:
             fallback = self.config.envelope.fallback
-            self.set_fault('diverged', f'{comp.guard.reason} at step {k}: learning frozen, '
-                           + ('last good weights in use' if fallback == 'last_good'
-                              else 'raw trajectory passed through'), level=ERROR)
+            self.set_fault('diverged', f'{comp.guard.reason} at step {k}: learning stopped, '
+                           + FALLBACK_TEXT[fallback], level=ERROR)
+        elif tripped and not comp.guard.tripped:
+            self.clear_fault('diverged')  # 'relearn': learning again from the initial weights
         stamp = self.steps.stamp(k)
         self._cache = (trajectory_msg(stamp, reference), correction_msg(stamp, phi_p, phi_f))
         self.last_step = k
