@@ -6,16 +6,19 @@ import os
 import numpy as np
 
 from nnref.bench import core_bench, machine, messaging_floor, process_bench, report
-from nnref.core.network import NetworkConfig, NeuralNetwork
+from nnref.core.network import NeuralNetwork
 from nnref.nodes.graph import run_graph
 
 
 def test_numpy_network_matches_the_scalar_network():
     """The numpy variant computes the same network (compared to the scalar one)."""
-    calls, config = core_bench.network_trace(0.05)
-    _, a = core_bench.replay(NeuralNetwork(config), calls)
-    _, b = core_bench.replay(core_bench.NumpyNetwork(NetworkConfig()), calls)
+    calls, config, initial = core_bench.network_trace(0.5)
+    scalar = NeuralNetwork(config)
+    scalar.set_weights(*initial)
+    _, a = core_bench.replay(scalar, calls)
+    _, b = core_bench.replay(core_bench.NumpyNetwork(config, initial), calls)
     assert max(abs(x - y) for x, y in zip(a, b)) < 1e-12
+    assert any(kind == 'u' for kind, _ in calls) and max(abs(x) for x in a) > 0.0
 
 
 def test_core_bench_and_report_print_a_bench_line(tmp_path, capsys):

@@ -5,8 +5,9 @@ import random
 import pytest
 
 from nnref.core import network as network_module
+from nnref.core.envelope import weight_norm
 from nnref.core.network import NetworkConfig, NeuralNetwork
-from nnref.core.scenarios import scenario
+from nnref.core.scenarios import scenario, with_factors
 from nnref.core.simulation import ClosedLoop
 
 CONFIGS = {
@@ -43,9 +44,31 @@ def test_random_training_gives_identical_weights(config):
     assert c.weights() != NeuralNetwork(config).weights()  # it did learn
 
 
-def test_compensated_closed_loop_learns_identically():
+@pytest.mark.parametrize('config', list(CONFIGS.values()), ids=list(CONFIGS))
+def test_normalized_training_and_norm_give_identical_results(config):
+    """normalized_update (NLMS) and norm(): the compiled and the Python kernel agree exactly."""
+    c, py = NeuralNetwork(config, kernel='c'), NeuralNetwork(config, kernel='python')
+    rng = random.Random(config.hidden + 1)
+    for step in range(2000):
+        u = [rng.uniform(-3.0, 3.0) * 10.0 ** rng.randint(-8, 8) for _ in range(config.inputs)]
+        if step % 13 == 0:
+            u[-1] = -0.0
+        assert c.forward(u) == py.forward(u)
+        errors = [rng.uniform(-5.0, 5.0) * 10.0 ** rng.randint(-6, 3)
+                  for _ in range(config.outputs)]
+        rates = [rng.uniform(0.0, 1.0) for _ in range(config.outputs)]
+        c.normalized_update(errors, rates, 1e-3)
+        py.normalized_update(errors, rates, 1e-3)
+        assert c.norm() == py.norm() == weight_norm(py.w1, py.w2)
+    assert (c.w1, c.w2, c.dw1, c.dw2) == (py.w1, py.w2, py.dw1, py.dw2)
+    assert c.weights() != NeuralNetwork(config).weights()
+
+
+@pytest.mark.parametrize('method', ['network', 'paper'])
+def test_compensated_closed_loop_learns_identically(method):
     """Two seconds of the compensated scenario: the same weights with either kernel."""
-    loops = [ClosedLoop(scenario('compensated')) for _ in range(2)]
+    preset = with_factors(scenario('compensated'), {'compensator.method': method})
+    loops = [ClosedLoop(preset) for _ in range(2)]
     loops[1].compensator.network.kernel = 'python'
     for _ in range(400):
         taus = [loop.step()[4] for loop in loops]
@@ -69,3 +92,9 @@ def test_kernel_rejects_malformed_weights():
     with pytest.raises(ValueError):
         network_module._network.update(net.w1, net.w2, net.dw1, net.dw2, ub[:-1], hb,
                                        [0.0, 0.0], 0.9)
+    with pytest.raises(ValueError, match='w2'):
+        network_module._network.nlms_ev([[0.0]], ub, hb, [1.0, 1.0], [0.1, 0.1], 1e-3)
+    with pytest.raises(TypeError):
+        network_module._network.nlms_ev(net.w2, ub, hb, [None, 1.0], [0.1, 0.1], 1e-3)
+    with pytest.raises(ValueError):
+        network_module._network.norm(net.w1, [[]])

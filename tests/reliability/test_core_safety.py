@@ -9,7 +9,7 @@ import numpy as np
 
 from nnref.core.compensator import CompensatorConfig, ReferenceCompensator
 from nnref.core.controller import ControllerConfig, ImpedanceController
-from nnref.core.envelope import EnvelopeConfig
+from nnref.core.envelope import EnvelopeConfig, weight_norm
 from nnref.core.network import NetworkConfig
 from nnref.core.protective_stop import ProtectiveStopConfig
 from nnref.core.reference_guard import ReferenceGuard, ReferenceGuardConfig
@@ -278,6 +278,6 @@ def test_divergence_guard_freezes_and_falls_back():
         assert tripped_at is not None and comp.guard.trip_count == 1
         assert comp.network.weights() == frozen  # learning frozen
         if fallback == 'last_good':
-            assert comp.guard.healthy(*frozen)  # ... at the last good weights
+            assert comp.guard.healthy(weight_norm(*frozen))  # ... at the last good weights
         if fallback == 'pass_through':
             assert comp.phi == (0.0, 0.0) and out == desired

@@ -6,9 +6,9 @@ times
 - core: ``simulate(scenario('compensated'))`` (plant with its RK4 sub-steps, task, compensator
   with forward + update, supervisor and controller), µs per 5 ms control step, with the plant's
   compiled kernel (the default) and with its Python reference kernel;
-- network: forward + update of the compensator network, replaying the (u, v) sequence that the
-  compensated closed loop feeds it: compiled kernel (``NeuralNetwork``, kernel 'c'), scalar
-  Python (kernel 'python') and numpy (``NumpyNetwork``);
+- network: forward + normalized update of the compensator network (nnref's law), replaying
+  the sequence the compensated closed loop feeds it: compiled kernel (``NeuralNetwork``,
+  kernel 'c'), scalar Python (kernel 'python') and numpy (``NumpyNetwork``);
 - plant: one control step (10 RK4 sub-steps): compiled kernel (``Plant``, kernel 'c'), scalar
   Python (kernel 'python') and numpy (``numpy_plant``).
 
@@ -52,35 +52,37 @@ def time_core(duration=5.0, repeats=5, kernels=('c', 'python')):
 
 
 def network_trace(duration=5.0):
-    """Return the network calls of a compensated run: [('f', u) | ('u', v), ...]."""
+    """Return (calls, config, initial weights) of a compensated run's network.
+
+    calls: [('f', u) | ('u', (errors, rates, eps)), ...] in the order the loop made them.
+    """
     loop = ClosedLoop(scenario('compensated'))
     net = loop.compensator.network
+    initial = net.weights()
     calls = []
-    forward, update = net.forward, net.update
+    forward, update = net.forward, net.normalized_update
 
     def traced_forward(u):
         calls.append(('f', tuple(u)))
         return forward(u)
 
-    def traced_update(v):
-        calls.append(('u', tuple(v)))
-        return update(v)
+    def traced_update(errors, rates, eps):
+        calls.append(('u', (tuple(errors), tuple(rates), eps)))
+        return update(errors, rates, eps)
 
-    net.forward, net.update = traced_forward, traced_update
+    net.forward, net.normalized_update = traced_forward, traced_update
     for _ in range(int(round(duration / loop.plant.config.period))):
         loop.step()
-    return calls, loop.compensator.config.network
+    return calls, net.config, initial
 
 
 class NumpyNetwork:
     """The network of ``nnref.core.network`` with numpy arrays (for comparison only)."""
 
-    def __init__(self, config):
-        """Start from the same seeded weights as the scalar network."""
-        w1, w2 = NeuralNetwork(config).weights()
-        self.w1, self.w2 = np.array(w1), np.array(w2)
+    def __init__(self, config, weights):
+        """Start from the given weights (w1, w2)."""
+        self.w1, self.w2 = np.array(weights[0]), np.array(weights[1])
         self.dw1, self.dw2 = np.zeros_like(self.w1), np.zeros_like(self.w2)
-        self.eta = np.array(config.learning_rates, dtype=float)
         self.alpha = config.momentum
         self._ub = np.ones(config.inputs + 1)
         self._hb = np.ones(config.hidden + 1)
@@ -91,9 +93,15 @@ class NumpyNetwork:
         self._hb[:-1] = np.tanh(0.5 * (self.w1 @ self._ub))
         return self.w2 @ self._hb
 
-    def update(self, v):
-        """Momentum back-propagation step of eq. (25)."""
-        ev = self.eta * np.asarray(v, dtype=float)
+    def normalized_update(self, errors, rates, eps):
+        """Apply the normalized step of ``NeuralNetwork.normalized_update``."""
+        slopes = 0.5 * (1.0 - self._hb[:-1] ** 2)
+        gains = ((self.w2[:, :-1] * slopes) ** 2).sum(axis=1)
+        denominator = eps + self._hb @ self._hb + (self._ub @ self._ub) * gains
+        self._apply(np.asarray(rates) * np.asarray(errors) / denominator)
+
+    def _apply(self, ev):
+        """Momentum back-propagation step of eq. (25) with the steps ev."""
         h = self._hb[:-1]
         delta = 0.5 * (1.0 - h * h) * (ev @ self.w2[:, :-1])
         self.dw2 = np.outer(ev, self._hb) + self.alpha * self.dw2
@@ -105,23 +113,28 @@ class NumpyNetwork:
 def replay(net, calls):
     """Replay a network trace on ``net``; return (seconds, last output)."""
     out = None
-    forward, update = net.forward, net.update
+    forward, update = net.forward, net.normalized_update
     start = time.perf_counter()
     for kind, arg in calls:
         if kind == 'f':
             out = forward(arg)
         else:
-            update(arg)
+            update(*arg)
     return time.perf_counter() - start, out
 
 
 def time_network(duration=5.0, repeats=5):
     """Return {'c', 'python', 'numpy': [...]} µs per forward + update, and the deviations."""
-    calls, config = network_trace(duration)
+    calls, config, initial = network_trace(duration)
     pairs = sum(1 for kind, _ in calls if kind == 'f')
-    makers = {'c': lambda: NeuralNetwork(config, kernel='c'),
-              'python': lambda: NeuralNetwork(config, kernel='python'),
-              'numpy': lambda: NumpyNetwork(config)}
+
+    def scalar(kernel):
+        net = NeuralNetwork(config, kernel=kernel)
+        net.set_weights(*initial)
+        return net
+
+    makers = {'c': lambda: scalar('c'), 'python': lambda: scalar('python'),
+              'numpy': lambda: NumpyNetwork(config, initial)}
     result = {name: [] for name in makers}
     for _ in range(repeats):  # interleaved, so that all see the same machine load
         for name, make in makers.items():

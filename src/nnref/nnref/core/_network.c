@@ -10,6 +10,10 @@
  * from 3.12 on. Build flags: no -ffast-math, -ffp-contract=off (see setup.py).
  *
  * Python API (METH_FASTCALL):
+ *   nlms_ev(w2, ub, hb, errors, rates, eps) -> ev
+ *     the per-output step sizes of NeuralNetwork.normalized_update (list of floats).
+ *   norm(w1, w2) -> float
+ *     the Frobenius norm of all weights, as nnref.core.envelope.weight_norm computes it.
  *   forward(w1, w2, u) -> (phi, ub, hb)
  *     w1: hidden lists of inputs + 1 floats; w2: outputs lists of hidden + 1 floats; u: a
  *     sequence of inputs floats. ub = [*u, 1.0], hb = [f(W1 ub)..., 1.0], phi = W2 hb (lists).
@@ -260,7 +264,126 @@ static PyObject *update(PyObject *module, PyObject *const *args, Py_ssize_t narg
   Py_RETURN_NONE;
 }
 
+static PyObject *nlms_ev(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+  (void)module;
+  if (nargs != 6) {
+    PyErr_SetString(PyExc_TypeError, "nlms_ev(w2, ub, hb, errors, rates, eps) takes 6 arguments");
+    return NULL;
+  }
+  if (!PyList_Check(args[1]) || !PyList_Check(args[2])) {
+    PyErr_SetString(PyExc_TypeError, "ub and hb must be lists of floats");
+    return NULL;
+  }
+  Py_ssize_t n_in = PyList_GET_SIZE(args[1]), n_hb = PyList_GET_SIZE(args[2]);
+  if (n_in < 1 || n_in > MAX_UNITS || n_hb < 2 || n_hb > MAX_UNITS) {
+    PyErr_SetString(PyExc_ValueError, "ub or hb has a wrong length");
+    return NULL;
+  }
+  Py_ssize_t n_out = rows_of(args[0], n_hb, "w2");
+  if (n_out < 0) {
+    return NULL;
+  }
+  PyObject *errors = PySequence_Fast(args[3], "errors must be a sequence of floats");
+  if (errors == NULL) {
+    return NULL;
+  }
+  PyObject *rates = PySequence_Fast(args[4], "rates must be a sequence of floats");
+  if (rates == NULL) {
+    Py_DECREF(errors);
+    return NULL;
+  }
+  double eps = PyFloat_AsDouble(args[5]);
+  double ub[MAX_UNITS], hb[MAX_UNITS], row[MAX_UNITS], terms[MAX_UNITS], slopes[MAX_UNITS];
+  double ev[MAX_UNITS];
+  Py_ssize_t n = n_out;
+  if (PySequence_Fast_GET_SIZE(errors) < n) {
+    n = PySequence_Fast_GET_SIZE(errors);
+  }
+  if (PySequence_Fast_GET_SIZE(rates) < n) {
+    n = PySequence_Fast_GET_SIZE(rates);  /* zip() stops at the shortest */
+  }
+  if ((eps == -1.0 && PyErr_Occurred()) || read_row(args[1], n_in, ub, "ub") < 0 ||
+      read_row(args[2], n_hb, hb, "hb") < 0)
+  {
+    goto fail;
+  }
+  for (Py_ssize_t k = 0; k < n_in; k++) {
+    terms[k] = ub[k] * ub[k];
+  }
+  double uu = py_sum(terms, n_in);
+  for (Py_ssize_t i = 0; i < n_hb; i++) {
+    terms[i] = hb[i] * hb[i];
+  }
+  double hh = py_sum(terms, n_hb);
+  for (Py_ssize_t i = 0; i + 1 < n_hb; i++) {
+    slopes[i] = 0.5 * (1.0 - hb[i] * hb[i]);  /* f'(a_i) of eq. (26) */
+  }
+  for (Py_ssize_t j = 0; j < n; j++) {
+    if (read_row(PyList_GET_ITEM(args[0], j), n_hb, row, "a row of w2") < 0) {
+      goto fail;
+    }
+    for (Py_ssize_t i = 0; i + 1 < n_hb; i++) {
+      double back = row[i] * slopes[i];
+      terms[i] = back * back;
+    }
+    double gain = py_sum(terms, n_hb - 1);
+    double rate = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(rates, j));
+    double error = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(errors, j));
+    if (PyErr_Occurred()) {
+      goto fail;
+    }
+    ev[j] = rate * error / (eps + hh + uu * gain);
+  }
+  Py_DECREF(errors);
+  Py_DECREF(rates);
+  return list_of(ev, n);
+fail:
+  Py_DECREF(errors);
+  Py_DECREF(rates);
+  return NULL;
+}
+
+static PyObject *norm(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+  (void)module;
+  if (nargs != 2) {
+    PyErr_SetString(PyExc_TypeError, "norm(w1, w2) takes 2 arguments");
+    return NULL;
+  }
+  double row_sums[2 * MAX_UNITS], row[MAX_UNITS], terms[MAX_UNITS];
+  Py_ssize_t n_rows = 0;
+  for (int m = 0; m < 2; m++) {
+    PyObject *matrix = args[m];
+    if (!PyList_Check(matrix) || PyList_GET_SIZE(matrix) > MAX_UNITS) {
+      PyErr_Format(PyExc_ValueError, "w%d must be a list of at most %d rows", m + 1,
+                   MAX_UNITS);
+      return NULL;
+    }
+    for (Py_ssize_t j = 0; j < PyList_GET_SIZE(matrix); j++) {
+      PyObject *r = PyList_GET_ITEM(matrix, j);
+      if (!PyList_Check(r) || PyList_GET_SIZE(r) < 1 || PyList_GET_SIZE(r) > MAX_UNITS) {
+        PyErr_SetString(PyExc_ValueError, "every weight row must be a list of 1 to 256 floats");
+        return NULL;
+      }
+      Py_ssize_t n = PyList_GET_SIZE(r);
+      if (read_row(r, n, row, "a weight row") < 0) {
+        return NULL;
+      }
+      for (Py_ssize_t i = 0; i < n; i++) {
+        terms[i] = row[i] * row[i];
+      }
+      row_sums[n_rows++] = py_sum(terms, n);
+    }
+  }
+  return PyFloat_FromDouble(sqrt(n_rows ? py_sum(row_sums, n_rows) : 0.0));
+}
+
 static PyMethodDef methods[] = {
+  {"nlms_ev", (PyCFunction)(void (*)(void))nlms_ev, METH_FASTCALL,
+   "nlms_ev(w2, ub, hb, errors, rates, eps) -> ev of NeuralNetwork.normalized_update."},
+  {"norm", (PyCFunction)(void (*)(void))norm, METH_FASTCALL,
+   "norm(w1, w2) -> the Frobenius norm of all weights (envelope.weight_norm)."},
   {"forward", (PyCFunction)(void (*)(void))forward, METH_FASTCALL,
    "forward(w1, w2, u) -> (phi, ub, hb): the network's output and activations."},
   {"update", (PyCFunction)(void (*)(void))update, METH_FASTCALL,

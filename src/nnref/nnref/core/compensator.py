@@ -20,12 +20,13 @@ import json
 import math
 
 from nnref.core.controller import ImpedanceGains
-from nnref.core.envelope import CorrectionEnvelope, DivergenceGuard, EnvelopeConfig, weight_norm
+from nnref.core.envelope import CorrectionEnvelope, DivergenceGuard, EnvelopeConfig
 from nnref.core.learning import NnrefLaw, PaperLaw, Sample
 from nnref.core.model import TwoLinkArm, TwoLinkParameters
 from nnref.core.network import NetworkConfig
 from nnref.core.outer_loop import OuterLoop, OuterLoopConfig
 from nnref.core.schema import check, param, section
+from nnref.core.signals import ReferencePoint
 from nnref.core.timing import period_param
 
 MODES = ('learn', 'frozen', 'off')
@@ -52,7 +53,7 @@ def rewrite_velocity(raw, phi_p, phi_f):
     it adds B phi_f / M to the controller's acceleration command on both sides of a contact
     switch (beyond the paper; see ``nnref.core.learning``).
     """
-    return replace(raw, y=raw.y + phi_p, vx=raw.vx + phi_f)
+    return ReferencePoint(raw.x, raw.y + phi_p, raw.vx + phi_f, raw.vy, raw.ax, raw.ay)
 
 
 @dataclass(frozen=True)
@@ -210,7 +211,7 @@ class ReferenceCompensator:
     def weight_norm(self):
         """Return the Frobenius norm of the network's weights (0 without a network)."""
         net = self.network
-        return 0.0 if net is None else weight_norm(net.w1, net.w2)
+        return 0.0 if net is None else net.norm()
 
     def step(self, measurement, raw, desired_force):
         """Return the rewritten reference for one control step and learn.
@@ -240,7 +241,7 @@ class ReferenceCompensator:
             net = self.network
             if not (math.isfinite(phi[0]) and math.isfinite(phi[1])):
                 self._trip('output not finite')
-            elif net is not None and not guard.healthy(net.w1, net.w2):
+            elif net is not None and not guard.healthy(net.norm()):
                 self._trip('weights not finite or above the norm bound')
             elif net is not None and learn and c.envelope.fallback == 'last_good':
                 guard.remember(net)
@@ -289,7 +290,7 @@ class ReferenceCompensator:
         if not finite:
             raise ValueError(f'weights in {path} are not finite')
         self.network.set_weights(w1, w2)
-        if not self.guard.healthy(self.network.w1, self.network.w2):
+        if not self.guard.healthy(self.network.norm()):
             raise ValueError(f'weights in {path} exceed the weight-norm bound '
                              f'{self.config.envelope.max_weight_norm}')
         self.guard.remember(self.network)

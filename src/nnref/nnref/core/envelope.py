@@ -16,7 +16,9 @@ The defaults never bind a normal run (the compensated 20 s run stays below a ten
 """
 
 from dataclasses import dataclass
+from itertools import chain
 import math
+from operator import mul
 
 from nnref.core.schema import check, param
 
@@ -83,7 +85,7 @@ class CorrectionEnvelope:
 
 def weight_norm(w1, w2):
     """Return the Frobenius norm of all weights (inf/nan when one is not finite)."""
-    return math.sqrt(sum(x * x for row in list(w1) + list(w2) for x in row))
+    return math.sqrt(sum(sum(map(mul, row, row)) for row in chain(w1, w2)))
 
 
 class DivergenceGuard:
@@ -97,9 +99,8 @@ class DivergenceGuard:
         self.trip_count = 0
         self.good = None
 
-    def healthy(self, w1, w2):
-        """Return True if the weights are finite and within the norm bound."""
-        norm = weight_norm(w1, w2)
+    def healthy(self, norm):
+        """Return True if a weight norm (``weight_norm``) is finite and within the bound."""
         return math.isfinite(norm) and norm <= self.config.max_weight_norm
 
     def remember(self, network):

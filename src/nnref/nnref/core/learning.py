@@ -28,15 +28,14 @@ meaning with the contact state as eq. (10) writes it.
 - no learning of phi_f in free space, so the approach and the impact are the controller's own.
 """
 
-from dataclasses import dataclass
 import math
 import random
+from typing import NamedTuple
 
 from nnref.core.network import NeuralNetwork
 
 
-@dataclass(frozen=True)
-class Sample:
+class Sample(NamedTuple):
     """What the compensator knows at one control step (SI units, base frame).
 
     raw: the raw desired ``ReferencePoint``; x, y, vx, vy: measured tool position and velocity;

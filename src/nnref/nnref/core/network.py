@@ -5,6 +5,7 @@ import math
 from operator import mul
 import random
 
+from nnref.core.envelope import weight_norm
 from nnref.core.kernels import choose
 from nnref.core.schema import check, param
 
@@ -120,13 +121,22 @@ class NeuralNetwork:
         applied as one eq. (25) step (momentum ``config.momentum``).
         """
         ub, hb = self._need_forward()
-        uu = sum(x * x for x in ub)
-        hh = sum(h * h for h in hb)
+        if self.kernel == 'c':
+            self._apply(_network.nlms_ev(self.w2, ub, hb, errors, rates, eps))
+            return
+        uu, hh = sum(map(mul, ub, ub)), sum(map(mul, hb, hb))
+        slopes = [0.5 * (1.0 - h * h) for h in hb[:-1]]  # f'(a_i) of eq. (26)
         ev = []
         for row, rate, error in zip(self.w2, rates, errors):
-            gain = sum((w * 0.5 * (1.0 - h * h)) ** 2 for w, h in zip(row, hb[:-1]))
-            ev.append(rate * error / (eps + hh + uu * gain))
+            back = list(map(mul, row, slopes))  # d phi_j / d h_i times f'(a_i)
+            ev.append(rate * error / (eps + hh + uu * sum(map(mul, back, back))))
         self._apply(ev)
+
+    def norm(self):
+        """Return the Frobenius norm of all weights (``nnref.core.envelope.weight_norm``)."""
+        if self.kernel == 'c':
+            return _network.norm(self.w1, self.w2)
+        return weight_norm(self.w1, self.w2)
 
     def has_forward(self):
         """Return True once a forward pass was made since creation or ``set_weights``."""
