@@ -40,7 +40,7 @@ compensator:
       # tracker step per residual (y, x) [s^2]
       tracker_gains: [0.004, 0.003]
       # tracker leak per step
-      tracker_leak: 0.02
+      tracker_leak: 0.01
       # normalized rates of the network outputs (y, x)
       map_rates: [0.1, 0.02]
       # normalized rate of the force-tracking output
