@@ -30,7 +30,7 @@ while (($#)); do
       case "$2" in nominal|uncertain) SCENARIO="$2" ;; *) fail "unknown scenario '$2'" ;; esac
       shift 2 ;;
     --duration)
-      [[ $# -ge 2 && "$2" =~ ^[0-9]+([.][0-9]+)?$ ]] || fail '--duration needs seconds >= 0'
+      [[ $# -ge 2 ]] || fail '--duration needs seconds'
       DURATION="$2"; shift 2 ;;
     --direct) DIRECT=1; shift ;;
     --realtime) TIMING=realtime; shift ;;
@@ -42,12 +42,14 @@ while (($#)); do
   esac
 done
 
+# shellcheck source=scripts/lib/graph.sh
+source "$ROOT/scripts/lib/graph.sh"  # first: nnref_duration_ok checks before anything starts
+nnref_duration_ok "$DURATION" 1 || fail "--duration needs seconds: 0 (until Ctrl-C) or \
+0.005 (one step) to $NNREF_DURATION_MAX, got '$DURATION'"
 [[ "$DURATION" == *.* ]] || DURATION="$DURATION.0"  # a ROS double parameter
 "$ROOT/scripts/setup.sh" >/dev/null || fail 'scripts/setup.sh failed'
 # shellcheck source=scripts/env.sh
 source "$ROOT/scripts/env.sh"
-# shellcheck source=scripts/lib/graph.sh
-source "$ROOT/scripts/lib/graph.sh"
 cd "$ROOT"
 LOGS="$ROOT/bags/logs/cell"
 mkdir -p "$LOGS"
@@ -86,5 +88,15 @@ fi
 rc=$NNREF_PLANT_RC
 stop_rc=0
 nnref_stop_all 10 || stop_rc=$?
-[[ "$rc" == 0 && "$stop_rc" == 0 ]] || { echo "[cell] error: unclean exit" >&2; exit 1; }
+if [[ "$rc" != 0 ]]; then
+  echo "[cell] error: the plant exited with status $rc: $(nnref_error_line "$LOGS/plant.log")" >&2
+  exit 1
+fi
+[[ "$stop_rc" == 0 ]] || { echo "[cell] error: unclean exit" >&2; exit 1; }
 echo "[cell] done: $(grep -o 'finished .*' "$LOGS/plant.log" | tail -n 1)"
+# The run completed without a recorder that died during it (nnref_wait_plant warned then):
+# the recording is incomplete, so the script fails.
+for lost in "${NNREF_LOST[@]}"; do
+  echo "[cell] error: the recording failed ($lost); $RECORD is incomplete" >&2
+done
+((${#NNREF_LOST[@]} == 0)) || exit 1

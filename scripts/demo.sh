@@ -56,8 +56,11 @@ while (($#)); do
     *) fail "unknown option '$1' (see --help)" ;;
   esac
 done
-if ! [[ "$DURATION" =~ ^[0-9]+([.][0-9]+)?$ ]] || ! awk "BEGIN{exit !($DURATION >= 0.005)}"; then
-  fail "--duration must be a positive number of seconds (at least one 0.005 s step), got '$DURATION'"
+# shellcheck source=scripts/lib/graph.sh
+source "$ROOT/scripts/lib/graph.sh"  # first: nnref_duration_ok checks before anything starts
+if ! nnref_duration_ok "$DURATION"; then
+  fail "--duration must be a positive number of seconds (from one 0.005 s step to \
+$NNREF_DURATION_MAX), got '$DURATION'"
 fi
 if ((PUBLISH)) && [[ ${#SCENARIOS[@]} -ne 3 || "$TIMING" != lockstep ]]; then
   fail '--publish needs all three scenarios in lockstep'
@@ -73,8 +76,6 @@ fi
 }
 # shellcheck source=scripts/env.sh
 source "$ROOT/scripts/env.sh"
-# shellcheck source=scripts/lib/graph.sh
-source "$ROOT/scripts/lib/graph.sh"
 cd "$ROOT"
 if ((FIFO)) && ! nnref_fifo_available; then
   fail '--fifo: this user may not use SCHED_FIFO (needs CAP_SYS_NICE, e.g. root or rtprio)'
@@ -121,17 +122,35 @@ run_scenario() {
     $((SECONDS - start))
   local stop_rc=0
   nnref_stop_all 10 >"$logs/stop.txt" || stop_rc=$?
-  if [[ "$stop_rc" != 0 || "$NNREF_PLANT_RC" != 0 ]]; then
-    echo "[demo] error: '$scenario' did not exit cleanly (plant exit $NNREF_PLANT_RC):" >&2
+  if [[ "$NNREF_PLANT_RC" != 0 ]]; then
+    echo "[demo] error: '$scenario': the plant exited with status $NNREF_PLANT_RC:" \
+      "$(nnref_error_line "$logs/plant.log")" >&2
+    exit 1
+  fi
+  if [[ "$stop_rc" != 0 ]]; then
+    echo "[demo] error: '$scenario' did not exit cleanly:" >&2
     cat "$logs/stop.txt" >&2
     exit 1
   fi
+  # A recorder that died during the run (nnref_wait_plant warned): the scenario ran to its end,
+  # its bag is incomplete; reported after the last scenario.
+  while ((${#NNREF_LOST[@]} > ${#FAILED_RECORDINGS[@]})); do
+    FAILED_RECORDINGS+=("'$scenario': ${NNREF_LOST[${#FAILED_RECORDINGS[@]}]}")
+  done
 }
 
 echo "[demo] $TIMING, ${DURATION} s of sim time per scenario: ${SCENARIOS[*]}"
+FAILED_RECORDINGS=()
 for scenario in "${SCENARIOS[@]}"; do
   run_scenario "$scenario"
 done
+if ((${#FAILED_RECORDINGS[@]})); then
+  for failed in "${FAILED_RECORDINGS[@]}"; do
+    echo "[demo] error: the recording of $failed; the run completed, its bag is incomplete" >&2
+  done
+  echo "[demo] no analysis: not every bag is complete (logs: $BAGS/logs/)" >&2
+  exit 1
+fi
 
 bags=()
 labels=()

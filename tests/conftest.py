@@ -34,3 +34,62 @@ def events_executor(ros_context):
         yield executor
     finally:
         executor.shutdown()
+
+
+class SmallDisks:
+    """Small tmpfs file systems for full-disk tests, each unmounted by ``close()``."""
+
+    def __init__(self, directory):
+        """Mount under ``directory``."""
+        self.directory = directory
+        self.mounts = []
+
+    def __call__(self, kib):
+        """Mount a tmpfs of ``kib`` KiB and return its path; skip where mounting is refused."""
+        import subprocess
+
+        path = self.directory / f'disk{len(self.mounts)}'
+        path.mkdir()
+        done = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={kib}k', 'tmpfs', str(path)],
+                              capture_output=True, text=True)
+        if done.returncode != 0:
+            pytest.skip(f'cannot mount a small tmpfs for a full disk (needs root or '
+                        f'CAP_SYS_ADMIN): {done.stderr.strip()}')
+        self.mounts.append(path)
+        return path
+
+    @staticmethod
+    def fill(directory):
+        """Fill the file system of ``directory`` with a file 'filler' until ENOSPC."""
+        with open(directory / 'filler', 'wb', buffering=0) as f:
+            try:
+                while True:
+                    f.write(b'\0' * 4096)
+            except OSError:
+                pass
+
+    def bind(self, source, target):
+        """Bind-mount the file ``source`` onto the file ``target`` (unmounted by close)."""
+        import subprocess
+
+        target.touch()
+        subprocess.run(['mount', '--bind', str(source), str(target)], check=True)
+        self.mounts.append(target)
+
+    def close(self):
+        """Unmount everything (lazily: a process still holding a file cannot block it)."""
+        import subprocess
+
+        for path in reversed(self.mounts):
+            subprocess.run(['umount', '-l', str(path)], capture_output=True)
+        self.mounts = []
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """Yield a SmallDisks factory: ``small_disk(64)`` is the path of a 64 KiB tmpfs."""
+    disks = SmallDisks(tmp_path)
+    try:
+        yield disks
+    finally:
+        disks.close()

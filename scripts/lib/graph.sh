@@ -6,6 +6,23 @@
 NNREF_PIDS=()
 NNREF_NAMES=()
 NNREF_LOGS=()
+# Processes the run itself does not need (issue 16): one that dies after the plant started is
+# reaped with a warning and the run goes on (the recorder: the cell keeps running unrecorded).
+# NNREF_LOST then holds 'NAME exit RC: ITS ERROR LINE' for the script's final report.
+NNREF_OPTIONAL=(recorder)
+NNREF_LOST=()
+NNREF_DURATION_MAX=1000000  # the plant's 'duration' range is [0, 1e6] s (nodes/plant_params.py)
+
+# nnref_duration_ok SECONDS [ZERO_OK]: true when the plant accepts SECONDS as its 'duration':
+# a number from one 0.005 s step to NNREF_DURATION_MAX, or 0 (run until stopped) when ZERO_OK
+# is 1. The scripts check --duration with it before they start anything.
+nnref_duration_ok() {
+  [[ "$1" =~ ^[0-9]+([.][0-9]+)?$ ]] || return 1
+  if [[ "${2:-0}" == 1 ]] && awk "BEGIN{exit !($1 == 0)}"; then
+    return 0
+  fi
+  awk "BEGIN{exit !($1 >= 0.005 && $1 <= $NNREF_DURATION_MAX)}"
+}
 
 # nnref_spawn NAME LOG COMMAND...: start COMMAND in the background, output to LOG, and remember
 # it for nnref_stop_all.
@@ -109,12 +126,41 @@ nnref_start_scenario() {
     -p "lockstep.wait_for_subscribers:=$((subscribers + extra))" -p start_delay:=1.0 "$@"
 }
 
+# nnref_error_line LOG: the line of LOG that says why its process failed: the last line that
+# reports an error, else the last non-empty line (a node's one-line start-up error); without
+# the '[ERROR] [time] [node]: ' prefix of ROS log lines.
+nnref_error_line() {
+  local line
+  line="$(grep -E '\[(ERROR|FATAL)\]|[Ee]rror: ' "$1" 2>/dev/null | tail -n 1)"
+  [[ -n "$line" ]] || line="$(grep -v '^[[:space:]]*$' "$1" 2>/dev/null | tail -n 1)"
+  line="$(sed -E 's/^\[[A-Z]+\] \[[0-9.]+\] \[[^]]*\]: //' <<<"$line")"
+  printf '%s\n' "${line:-(nothing in $1)}"
+}
+
+# nnref_lose_optional NAME: when NAME is in NNREF_OPTIONAL and the plant has started stepping,
+# reap it, warn with its error line, note it in NNREF_LOST and forget it; else fail.
+nnref_lose_optional() {
+  local name="$1" i rc=0 line
+  [[ " ${NNREF_OPTIONAL[*]} " == *" $name "* ]] || return 1
+  grep -q 'starting:' "${NNREF_LOGS[$(nnref_index plant)]}" 2>/dev/null || return 1
+  i="$(nnref_index "$name")"
+  wait "${NNREF_PIDS[$i]}" 2>/dev/null || rc=$?
+  line="$(nnref_error_line "${NNREF_LOGS[$i]}")"
+  NNREF_LOST+=("$name exit $rc: $line")
+  printf '\n[%s] warning: %s exited (status %s) during the run: %s; the run goes on without it\n' \
+    "$(basename "$0" .sh)" "$name" "$rc" "$line" >&2
+  NNREF_PIDS=("${NNREF_PIDS[@]:0:i}" "${NNREF_PIDS[@]:i+1}")
+  NNREF_NAMES=("${NNREF_NAMES[@]:0:i}" "${NNREF_NAMES[@]:i+1}")
+  NNREF_LOGS=("${NNREF_LOGS[@]:0:i}" "${NNREF_LOGS[@]:i+1}")
+}
+
 # nnref_wait_plant LIMIT [HOOK]: wait at most LIMIT s for the plant to exit, calling
 # `HOOK ELAPSED_S` every 0.2 s. Returns 0 with NNREF_PLANT_RC = the plant's exit status, or 1
 # with NNREF_WAIT_ERROR set (and NNREF_WAIT_DEAD naming the process) when another process
-# died or the time ran out.
+# died or the time ran out. An optional process (NNREF_OPTIONAL) that dies once the plant is
+# stepping only warns (nnref_lose_optional).
 nnref_wait_plant() {
-  local limit="$1" hook="${2:-}" pid dead start=$SECONDS
+  local limit="$1" hook="${2:-}" pid dead log start=$SECONDS
   NNREF_PLANT_RC=0
   NNREF_WAIT_ERROR=''
   NNREF_WAIT_DEAD=''
@@ -124,8 +170,10 @@ nnref_wait_plant() {
       "$hook" $((SECONDS - start))
     fi
     if ! dead="$(nnref_check_alive)" && [[ "$dead" != plant ]]; then
+      nnref_lose_optional "$dead" && continue
+      log="${NNREF_LOGS[$(nnref_index "$dead")]}"
       NNREF_WAIT_DEAD="$dead"
-      NNREF_WAIT_ERROR="$dead died; its log: ${NNREF_LOGS[$(nnref_index "$dead")]}"
+      NNREF_WAIT_ERROR="$dead died: $(nnref_error_line "$log") (log: $log)"
       return 1
     fi
     if ((SECONDS - start > limit)); then

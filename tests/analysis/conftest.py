@@ -34,12 +34,18 @@ def _trajectory(t, x, y):
 
 
 def write_run(path, t, fx, *, fd=20.0, y_desired=None, y_offset=0.0, x_tool=0.55,
-              phi=None, include_target=True, chunk_size=256 * 1024, finish=True):
-    """Write a synthetic run; return the BagWriter (finished unless finish=False)."""
+              phi=None, include_target=True, chunk_size=256 * 1024, finish=True, inject=None):
+    """Write a synthetic run; return the BagWriter (finished unless finish=False).
+
+    inject(writer, k, t_k, when) is called before ('before') and after ('after') the
+    messages of each step k (to add foreign messages).
+    """
     from nnref.bag.writer import BagWriter
 
     writer = BagWriter(str(path), chunk_size=chunk_size)
     for k, tk in enumerate(t):
+        if inject is not None:
+            inject(writer, k, tk, 'before')
         header = _header(tk)
         writer.write_object('/ft_sensor/wrench', 'geometry_msgs/msg/WrenchStamped', {
             'header': header, 'wrench': {'force': _vector(fx[k]), 'torque': _vector()}})
@@ -61,6 +67,8 @@ def write_run(path, t, fx, *, fd=20.0, y_desired=None, y_offset=0.0, x_tool=0.55
         if phi is not None:
             writer.write_object('/compensator/correction', 'geometry_msgs/msg/Vector3Stamped',
                                 {'header': header, 'vector': _vector(phi[0][k], phi[1][k])})
+        if inject is not None:
+            inject(writer, k, tk, 'after')
     if finish:
         writer.finish()
     return writer

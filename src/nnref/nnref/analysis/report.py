@@ -7,11 +7,13 @@ import os
 from nnref.analysis.kinematics import LINK_LENGTHS
 from nnref.analysis.metrics import compute_metrics, CONTACT_THRESHOLD_N
 from nnref.analysis.reader import BagError, read_bag
+from nnref.analysis.selection import select_used
 from nnref.analysis.signals import extract_signals
 from nnref.bag import topics
 
 NEEDED_TOPICS = (topics.WRENCH, topics.TARGET_WRENCH, topics.JOINT_STATES,
-                 topics.DESIRED_TRAJECTORY, topics.REFERENCE_TRAJECTORY, topics.CORRECTION)
+                 topics.DESIRED_TRAJECTORY, topics.REFERENCE_TRAJECTORY, topics.CORRECTION,
+                 topics.DIAGNOSTICS)
 
 
 @dataclasses.dataclass
@@ -25,28 +27,32 @@ class BagReport:
     note: str
     signals: object
     metrics: object
+    ignored: dict = dataclasses.field(default_factory=dict)
+    """Topic -> {reason: count} of messages the graph did not use (left out of the metrics)."""
 
     def to_dict(self):
         """Return a JSON-ready dict (without the signals)."""
         return {'label': self.label, 'path': self.path, 'truncated': self.truncated,
                 'recovered_messages': self.recovered, 'note': self.note,
-                'metrics': self.metrics.to_dict()}
+                'ignored_messages': self.ignored, 'metrics': self.metrics.to_dict()}
 
 
 def analyze_bag(path, *, label=None, contact_threshold=CONTACT_THRESHOLD_N,
                 desired_force=None, link_lengths=LINK_LENGTHS):
     """Read one bag and compute its metrics; raise BagError naming the problem."""
     bag = read_bag(path, topics=NEEDED_TOPICS)
-    signals = extract_signals(bag, link_lengths)
+    used = select_used(bag.messages, link_lengths)  # only what the graph used (issue 16)
+    signals = extract_signals(dataclasses.replace(bag, messages=used.messages), link_lengths)
     try:
         metrics = compute_metrics(signals, contact_threshold=contact_threshold,
                                   desired_force=desired_force)
     except ValueError as error:
         raise BagError(f'{bag.path}: {error}; pass a desired force') from None
     label = label or os.path.splitext(os.path.basename(bag.path))[0]
+    note = '; '.join(filter(None, (bag.truncation_note(), used.note())))
     return BagReport(label=label, path=bag.path, truncated=bag.truncated,
-                     recovered=bag.recovered, note=bag.truncation_note(), signals=signals,
-                     metrics=metrics)
+                     recovered=bag.recovered, note=note, signals=signals, metrics=metrics,
+                     ignored=used.ignored)
 
 
 ROWS = (

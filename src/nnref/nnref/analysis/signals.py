@@ -70,13 +70,15 @@ def _trajectory_series(entries):
 
 def _joint_angles(msg):
     names = list(msg.name)
-    if 'joint1' in names and 'joint2' in names:
-        return msg.position[names.index('joint1')], msg.position[names.index('joint2')]
-    return msg.position[0], msg.position[1]
+    return tuple(msg.position[names.index(name)] for name in topics.JOINT_NAMES)
 
 
 def extract_signals(bag, link_lengths=LINK_LENGTHS):
-    """Build the run's series from a read Bag (see nnref.analysis.reader.read_bag)."""
+    """Build the run's series from a read Bag (see nnref.analysis.reader.read_bag).
+
+    The bag's messages must be those the graph used (``nnref.analysis.selection``): one
+    sample per step, joint states with the plant's joint names.
+    """
     from nnref.analysis.reader import BagError
 
     messages = bag.messages
@@ -91,8 +93,7 @@ def extract_signals(bag, link_lengths=LINK_LENGTHS):
     if targets:
         run.target = Series(_times(targets), {
             'fd': np.array([msg.wrench.force.x for _, msg in targets])})
-    joints = [(log, msg) for log, msg in messages.get(topics.JOINT_STATES, [])
-              if len(msg.position) >= 2]
+    joints = messages.get(topics.JOINT_STATES, [])
     if joints:
         q = np.array([_joint_angles(msg) for _, msg in joints])
         x, y = tool_position(q, link_lengths)

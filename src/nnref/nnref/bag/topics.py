@@ -10,6 +10,9 @@ JOINT_COMMAND = '/controller/joint_command'
 CORRECTION = '/compensator/correction'
 DIAGNOSTICS = '/diagnostics'
 
+JOINT_NAMES = ('joint1', 'joint2')
+"""The plant's joints, in the order of /joint_states and /controller/joint_command."""
+
 INTERFACE_TYPES = {
     CLOCK: 'rosgraph_msgs/msg/Clock',
     JOINT_STATES: 'sensor_msgs/msg/JointState',

@@ -11,12 +11,12 @@ what eq. (10) gives with the network outputs phi_p, phi_f:
 """
 
 from dataclasses import dataclass, field, replace
-import json
 import math
 
 from nnref.core.envelope import CorrectionEnvelope, DivergenceGuard, EnvelopeConfig
 from nnref.core.model import TwoLinkArm, TwoLinkParameters
 from nnref.core.network import NetworkConfig, NeuralNetwork
+from nnref.core.weights import read_weights, write_weights
 
 MODES = ('learn', 'frozen', 'off')
 CONTACT_SIGNALS = ('force_error', 'force_rate', 'force_pd')
@@ -217,29 +217,23 @@ class ReferenceCompensator:
         return (v_p, v_f)
 
     def save_weights(self, path):
-        """Write the network weights and shape to a JSON file (warm start)."""
-        w1, w2 = self.network.weights()
-        n = self.config.network
-        with open(path, 'w', encoding='utf-8') as f:
-            json.dump({'format': 'nnref-weights-1', 'inputs': n.inputs, 'hidden': n.hidden,
-                       'outputs': n.outputs, 'w1': w1, 'w2': w2}, f, indent=1)
+        """Write the network weights and shape to a JSON file atomically (warm start).
+
+        Raises OSError (a full disk, ...) with an existing file left unchanged; see
+        ``nnref.core.weights.write_weights``.
+        """
+        write_weights(path, self.config.network, *self.network.weights())
 
     def load_weights(self, path):
-        """Load weights saved by ``save_weights``; ValueError on a malformed file."""
-        try:
-            with open(path, encoding='utf-8') as f:
-                data = json.load(f)
-            w1, w2 = data['w1'], data['w2']
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise ValueError(f'cannot read weights from {path}: {exc}') from None
-        try:
-            finite = all(math.isfinite(float(x)) for r in list(w1) + list(w2) for x in r)
-        except (ValueError, TypeError) as exc:
-            raise ValueError(f'weights in {path} are not nested lists of numbers: {exc}') from None
-        if not finite:
-            raise ValueError(f'weights in {path} are not finite')
-        self.network.set_weights(w1, w2)
-        if not self.guard.healthy(self.network.w1, self.network.w2):
+        """Load weights saved by ``save_weights``; ValueError (one line) on a bad file.
+
+        The file is read strictly (``nnref.core.weights.read_weights``: size, numbers, shape)
+        and its weights must be within the envelope's weight-norm bound; on any problem the
+        current weights stay.
+        """
+        w1, w2 = read_weights(path, self.config.network)
+        if not self.guard.healthy(w1, w2):
             raise ValueError(f'weights in {path} exceed the weight-norm bound '
                              f'{self.config.envelope.max_weight_norm}')
+        self.network.set_weights(w1, w2)
         self.guard.remember(self.network)

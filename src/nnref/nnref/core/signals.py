@@ -38,3 +38,20 @@ class Measurement:
     qd: tuple
     force: tuple
     effort: tuple = (0.0, 0.0)
+
+
+def reference_from_trajectory(msg):
+    """Return the ReferencePoint of a one-point MultiDOFJointTrajectory; ValueError if malformed.
+
+    ``msg`` is any object with the message's fields: an rclpy message at a node's edge or a
+    message decoded from a bag. Missing velocities or accelerations are zero.
+    """
+    if len(msg.points) != 1 or len(msg.points[0].transforms) != 1:
+        raise ValueError('expected exactly one point with one transform')
+    p = msg.points[0]
+    tr = p.transforms[0].translation
+    vel = p.velocities[0].linear if p.velocities else None
+    acc = p.accelerations[0].linear if p.accelerations else None
+    return ReferencePoint(x=tr.x, y=tr.y,
+                          vx=vel.x if vel else 0.0, vy=vel.y if vel else 0.0,
+                          ax=acc.x if acc else 0.0, ay=acc.y if acc else 0.0)

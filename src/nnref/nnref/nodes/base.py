@@ -30,6 +30,7 @@ class NnrefNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self.wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self.last_step = -1
+        self.exit_status = 0  # set by shutdown() when its work failed (the process exits so)
 
     def configure(self, specs, builder=None):
         """Declare and read ``specs``; return (values, builder(values)) or raise one line."""

@@ -170,13 +170,16 @@ class CompensatorNode(NnrefNode):
         self._ref_pub.publish(reference_msg)
 
     def shutdown(self):
-        """Save the weights if a save path is configured."""
+        """Save the weights if a save path is configured; exit status 1 if that fails."""
         if self._save_path:
             try:
                 self.compensator.save_weights(self._save_path)
-            except OSError as exc:
-                self.get_logger().error(f'cannot save weights to {self._save_path}: '
-                                        f'{exc.strerror}')
+            except (OSError, ValueError) as exc:
+                # One line, and a non-zero exit (scripts/compensator.sh --save passes it on);
+                # the save is atomic, so an existing file keeps its previous weights.
+                reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+                self.get_logger().error(f'cannot save weights to {self._save_path}: {reason}')
+                self.exit_status = 1
                 return
             self.get_logger().info(f'weights saved to {self._save_path}')
 

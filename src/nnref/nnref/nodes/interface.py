@@ -12,16 +12,19 @@ from nnref.bag.topics import (  # noqa: F401 (re-exported: the node side of the 
     DESIRED_TRAJECTORY,
     DIAGNOSTICS,
     JOINT_COMMAND,
+    JOINT_NAMES,
     JOINT_STATES,
     REFERENCE_TRAJECTORY,
     TARGET_WRENCH,
     WRENCH,
 )
-from nnref.core.signals import Measurement, ReferencePoint
+from nnref.core.signals import Measurement
+
+# ROS-free, shared with the analysis of bags; re-exported under the node-side name.
+from nnref.core.signals import reference_from_trajectory as reference_from_msg  # noqa: F401
 
 BASE_FRAME = 'base_link'
 TOOL_FRAME = 'tool0'
-JOINT_NAMES = ['joint1', 'joint2']
 
 # Lockstep loses nothing: reliable delivery, and a history deep enough for any backlog.
 STEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -120,19 +123,6 @@ def trajectory_msg(stamp, ref):
     msg.points = [MultiDOFJointTrajectoryPoint(transforms=[tf], velocities=[vel],
                                                accelerations=[acc])]
     return msg
-
-
-def reference_from_msg(msg):
-    """Return the ReferencePoint of a one-point trajectory; ValueError if it is malformed."""
-    if len(msg.points) != 1 or len(msg.points[0].transforms) != 1:
-        raise ValueError('expected exactly one point with one transform')
-    p = msg.points[0]
-    tr = p.transforms[0].translation
-    vel = p.velocities[0].linear if p.velocities else None
-    acc = p.accelerations[0].linear if p.accelerations else None
-    return ReferencePoint(x=tr.x, y=tr.y,
-                          vx=vel.x if vel else 0.0, vy=vel.y if vel else 0.0,
-                          ax=acc.x if acc else 0.0, ay=acc.y if acc else 0.0)
 
 
 def measurement_from_msgs(t, joint_state, wrench):

@@ -92,6 +92,7 @@ def run_node(node_class, args=None, description='', until_done=False):
     finally:
         if node is not None:
             node.shutdown()
+            status = status or node.exit_status  # e.g. the compensator could not save
             node.destroy_node()
         rclpy.try_shutdown()
     return status

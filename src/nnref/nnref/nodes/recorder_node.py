@@ -6,6 +6,12 @@ message, with the QoS profiles its publishers offer as rosbag2 'offered_qos_prof
 In sim-time mode (use_sim_time) the log time of a message is its leading stamp (header.stamp,
 or the clock value of /clock); messages without one, and all messages in wall-time mode, are
 logged with the node clock at reception.
+
+Faults (issue 16): a message whose stamp is no valid MCAP log time (before 1970) is recorded
+with the reception time as log time, its bytes unchanged, counted per topic and reported once
+per topic. A write that fails (a full disk) stops the recording with one error line; the bag is
+cut back to its last complete chunk (``nnref.bag.writer.BagWriteError``) and the process exits
+1 without a traceback, so the scripts can tell the cell to run on unrecorded.
 """
 
 import importlib
@@ -26,7 +32,7 @@ from rclpy.signals import SignalHandlerOptions
 from nnref.bag import definitions
 from nnref.bag.qos import QosDescription, to_yaml
 from nnref.bag.topics import INTERFACE_TYPES
-from nnref.bag.writer import BagWriter, stamp_ns
+from nnref.bag.writer import BagWriteError, BagWriter, stamp_ns, valid_time_ns
 from nnref.nodes.launching import parse_cli
 from nnref.nodes.recorder_config import declare_recorder_parameters, RecorderConfigError
 
@@ -79,6 +85,8 @@ class RecorderNode(Node):
                 f'output {output} exists; set overwrite:=true or choose another path')
         self.path = output
         self.writer = None
+        self.failure = None  # the BagWriteError that stopped the recording, if any
+        self.bad_stamps = {}  # topic -> messages logged with the reception time instead
         self._qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.config.queue_depth,
                                reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.VOLATILE)
@@ -117,8 +125,17 @@ class RecorderNode(Node):
         return {topic: written.get(topic, 0) for topic in list(self._types) + self._pending}
 
     def _flush(self):
-        if self.writer is not None:
-            self.writer.flush()
+        if self.writer is not None and not self.writer.finished:
+            try:
+                self.writer.flush()
+            except BagWriteError as error:
+                self._fail(error)
+
+    def _fail(self, error):
+        """Stop recording after a failed write: one error line; main exits 1."""
+        self.failure = error
+        kept = sum(self.writer.counts.values()) - self.writer.lost
+        self.get_logger().error(f'{error}; {kept} messages are in the file')
 
     def _subscribe(self, topic, type_name):
         try:
@@ -163,22 +180,46 @@ class RecorderNode(Node):
     def _on_message(self, topic, type_name, stamped, data):
         if self.writer is None or self.writer.finished:
             return
-        if not self.writer.has_channel(topic):
-            self._open_channel(topic, type_name)
         log_time = stamp_ns(data) if self.sim_time and stamped else None
+        if log_time is not None and not valid_time_ns(log_time):
+            self._bad_stamp(topic, log_time)
+            log_time = None
         if log_time is None:
             log_time = self.get_clock().now().nanoseconds
-        self.writer.write(topic, data, log_time)
+        try:
+            if not self.writer.has_channel(topic):
+                self._open_channel(topic, type_name)
+            self.writer.write(topic, data, log_time)
+        except BagWriteError as error:
+            self._fail(error)
+
+    def _bad_stamp(self, topic, log_time):
+        count = self.bad_stamps.get(topic, 0)
+        self.bad_stamps[topic] = count + 1
+        if not count:
+            sec, nanosec = divmod(log_time, 1_000_000_000)
+            self.get_logger().warning(
+                f'{topic}: stamp {sec}.{nanosec:09d} s is before 1970 (no MCAP log time): '
+                'recorded with the reception time as log time, bytes unchanged (counted, '
+                'reported at exit)')
 
     def close(self):
         """Finish the bag (summary, statistics) and log what was written; idempotent."""
         if self.writer is None or self.writer.finished:
             return self.counts
-        self.writer.finish()
+        try:
+            self.writer.finish()
+        except BagWriteError as error:
+            self._fail(error)
+            return self.counts
         counts = self.counts
         per_topic = ', '.join(f'{topic} {count}' for topic, count in counts.items())
+        bad = ''
+        if self.bad_stamps:
+            bad = '; logged with the reception time (stamp before 1970): ' + ', '.join(
+                f'{topic} {count}' for topic, count in self.bad_stamps.items())
         self.get_logger().info(
-            f'wrote {sum(counts.values())} messages to {self.path}: {per_topic}')
+            f'wrote {sum(counts.values())} messages to {self.path}: {per_topic}{bad}')
         return counts
 
     def destroy_node(self):
@@ -199,7 +240,10 @@ def _request_shutdown(signum, frame):
 
 
 def main(args=None):
-    """Run the recorder until Ctrl-C or SIGTERM; exit 1 with one line when it cannot start."""
+    """Run the recorder until Ctrl-C or SIGTERM; exit 1 with one line on a failure.
+
+    Failures: it cannot start (output exists, bad parameter) or a write fails (a full disk).
+    """
     args = parse_cli(args, 'MCAP recorder of the nnref topics (rosbag2-style .mcap).')
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _request_shutdown)
@@ -212,7 +256,7 @@ def main(args=None):
         # down (rclpy Jazzy); this bounded spin_once loop does.
         executor = EventsExecutor()
         executor.add_node(node)
-        while rclpy.ok() and not _shutdown_requested:
+        while rclpy.ok() and not _shutdown_requested and node.failure is None:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -226,6 +270,8 @@ def main(args=None):
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    if node is not None and node.failure is not None:
+        raise SystemExit(1)  # the recording failed (logged above)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,152 @@
+"""Weight files: the strict reader and the atomic writer of nnref.core.weights (issue 16)."""
+
+import json
+import os
+
+import pytest
+
+from nnref.core.compensator import ReferenceCompensator
+from nnref.core.network import NetworkConfig
+from nnref.core.weights import (
+    MAX_FILE_BYTES,
+    read_weights,
+    WeightsFileError,
+    write_weights,
+)
+
+NETWORK = NetworkConfig()
+
+
+def _saved(tmp_path):
+    path = tmp_path / 'w.json'
+    ReferenceCompensator().save_weights(path)
+    return path, json.loads(path.read_text())
+
+
+def _with(data, **changes):
+    return json.dumps(dict(data, **changes))
+
+
+def _bad_files(data):
+    w1, w2 = data['w1'], data['w2']
+    big = '9' * 400
+    return {
+        'deeply nested': ('[' * 100_000 + ']' * 100_000, 'nested far deeper'),
+        '400-digit integer': (json.dumps(data).replace(repr(w1[0][0]), big, 1),
+                              'an integer of 400 digits'),
+        'digit strings': (_with(data, w1=[[str(x) for x in row] for row in w1]),
+                          'is not a number'),
+        'booleans': (_with(data, w2=[[True] * len(row) for row in w2]), 'is not a number'),
+        'null': (_with(data, w2=[[None] * len(row) for row in w2]), 'is not a number'),
+        'NaN literal': (json.dumps(data).replace(repr(w1[0][0]), 'NaN', 1),
+                        'NaN is not a finite number'),
+        'overflowing float': (json.dumps(data).replace(repr(w1[0][0]), '1e999', 1),
+                              'is not finite'),
+        'rows of lists': (_with(data, w1=[[[x] for x in row] for row in w1]),
+                          'is not a number'),
+        'wrong shape': (_with(data, w1=w1[:-1]), "'w1' must be a list of 6 rows"),
+        'short row': (_with(data, w2=[row[:-1] for row in w2]), 'must be a list of 7 numbers'),
+        'other network': (_with(data, hidden=8), 'are for a 6-8-2 network'),
+        'hidden as string': (_with(data, hidden='6'), 'are for a 6-6-2 network'),
+        'unknown key': (_with(data, extra=1), 'has unknown keys extra'),
+        'missing key': (json.dumps({k: v for k, v in data.items() if k != 'w2'}), 'lacks w2'),
+        'other format': (_with(data, format='nnref-weights-0'), "format 'nnref-weights-0'"),
+        'not an object': ('[1, 2, 3]', 'expected a JSON object'),
+        'broken JSON': ('{"w1": [', 'cannot read weights'),
+        'not UTF-8': (b'{"w1": "\xff"}', 'not UTF-8'),
+    }
+
+
+CASES = sorted(_bad_files({'w1': [[0.5]], 'w2': [[0.5]]}))  # the names only
+
+
+@pytest.mark.parametrize('case', CASES)
+def test_bad_weight_files_are_refused_with_one_line(tmp_path, case):
+    """Each malformed file raises WeightsFileError with one line; the weights stay as they were."""
+    _, data = _saved(tmp_path)
+    content, expected = _bad_files(data)[case]
+    bad = tmp_path / 'bad.json'
+    if isinstance(content, bytes):
+        bad.write_bytes(content)
+    else:
+        bad.write_text(content)
+    comp = ReferenceCompensator()
+    before = comp.network.weights()
+    with pytest.raises(WeightsFileError) as error:
+        comp.load_weights(bad)
+    message = str(error.value)
+    assert expected in message and str(bad) in message
+    assert '\n' not in message
+    assert comp.network.weights() == before
+
+
+def test_devices_fifos_directories_and_big_files_are_not_read(tmp_path):
+    """Devices, FIFOs, directories and files above the size limit are refused unread.
+
+    /dev/zero and a FIFO without a writer would read without bound or block.
+    """
+    fifo = tmp_path / 'fifo'
+    os.mkfifo(fifo)
+    for path in ('/dev/zero', '/dev/urandom', fifo, tmp_path):
+        with pytest.raises(WeightsFileError, match='not a regular file'):
+            read_weights(path, NETWORK)
+    big = tmp_path / 'big.json'
+    with open(big, 'wb') as f:
+        f.truncate(MAX_FILE_BYTES + 1)  # sparse: no data written
+    with pytest.raises(WeightsFileError, match=f'{MAX_FILE_BYTES + 1} bytes, more than'):
+        read_weights(big, NETWORK)
+    with pytest.raises(WeightsFileError, match='No such file'):
+        read_weights(tmp_path / 'missing.json', NETWORK)
+
+
+def test_weights_above_the_norm_bound_are_refused_before_use(tmp_path):
+    """Finite but absurd magnitudes: refused by the envelope's weight-norm bound, unchanged."""
+    path, data = _saved(tmp_path)
+    path.write_text(_with(data, w1=[[1e300] * len(row) for row in data['w1']]))
+    comp = ReferenceCompensator()
+    before = comp.network.weights()
+    with pytest.raises(ValueError, match='exceed the weight-norm bound'):
+        comp.load_weights(path)
+    assert comp.network.weights() == before
+
+
+def test_integers_are_numbers(tmp_path):
+    """JSON integers of normal length are weights (0 is a weight written as 0)."""
+    path, data = _saved(tmp_path)
+    w1 = [[0] + row[1:] for row in data['w1']]
+    path.write_text(_with(data, w1=w1))
+    read_w1, _ = read_weights(path, NETWORK)
+    assert read_w1[0][0] == 0.0 and type(read_w1[0][0]) is float
+
+
+def test_atomic_save_replaces_and_keeps_the_mode(tmp_path):
+    """A save writes a complete file under the target's name, keeps its mode, no temp left."""
+    path, _ = _saved(tmp_path)
+    os.chmod(path, 0o640)
+    trained = ReferenceCompensator(ReferenceCompensator().config)
+    trained.network.set_weights([[0.25] * 7] * 6, [[-0.5] * 7] * 2)
+    trained.save_weights(path)
+    assert os.stat(path).st_mode & 0o777 == 0o640
+    assert read_weights(path, NETWORK) == ([[0.25] * 7] * 6, [[-0.5] * 7] * 2)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['w.json']
+
+
+def test_save_on_a_full_disk_raises_and_keeps_the_previous_file(small_disk):
+    """ENOSPC: OSError raised, the existing weights file unchanged, no temporary file left."""
+    disk = small_disk(64)
+    target = disk / 'w.json'
+    ReferenceCompensator().save_weights(target)
+    before = target.read_bytes()
+    small_disk.fill(disk)
+    comp = ReferenceCompensator()
+    comp.network.set_weights([[0.125] * 7] * 6, [[0.0] * 7] * 2)
+    with pytest.raises(OSError) as error:
+        comp.save_weights(target)
+    assert error.value.errno == 28  # ENOSPC
+    assert target.read_bytes() == before
+    assert sorted(p.name for p in disk.iterdir()) == ['filler', 'w.json']
+    new = disk / 'new.json'
+    with pytest.raises(OSError):
+        write_weights(new, NETWORK, *comp.network.weights())
+    assert not new.exists()  # no 0-byte file
+
