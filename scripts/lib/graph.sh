@@ -233,7 +233,7 @@ nnref_stop_all() {
     wait "$pid" 2>/dev/null || rc=$?
     # 130: SIGINT delivered before rclpy installed its handler; still a clean stop.
     if [[ "$rc" != 0 && "$rc" != 130 ]]; then
-      echo "${NNREF_NAMES[$i]} exit $rc (log: ${NNREF_LOGS[$i]})"
+      echo "${NNREF_NAMES[$i]} exit $rc: $(nnref_error_line "${NNREF_LOGS[$i]}") (log: ${NNREF_LOGS[$i]})"
       status=1
     fi
   done

@@ -5,7 +5,7 @@ import signal
 import time
 
 import numpy as np
-from processes import node_args, Processes, recorder_args, REMAP_TRAJECTORY
+from processes import node_args, recorder_args, REMAP_TRAJECTORY
 import pytest
 
 from nnref.analysis.reader import read_bag
@@ -32,15 +32,6 @@ def _statuses(bag, name):
 
 def _counters(status):
     return {kv.key: kv.value for kv in status.values}
-
-
-@pytest.fixture
-def procs(tmp_path):
-    p = Processes(str(tmp_path))
-    try:
-        yield p
-    finally:
-        p.close()
 
 
 @pytest.mark.timeout(90)

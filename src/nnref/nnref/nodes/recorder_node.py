@@ -217,7 +217,7 @@ class RecorderNode(Node):
         bad = ''
         if self.bad_stamps:
             bad = '; logged with the reception time (stamp before 1970): ' + ', '.join(
-                f'{topic} {count}' for topic, count in self.bad_stamps.items())
+                f'{topic} {count}' for topic, count in sorted(self.bad_stamps.items()))
         self.get_logger().info(
             f'wrote {sum(counts.values())} messages to {self.path}: {per_topic}{bad}')
         return counts
