@@ -11,7 +11,7 @@ NNREF_LOGS=()
 # NNREF_LOST then holds 'NAME exit RC: ITS ERROR LINE' for the script's final report.
 NNREF_OPTIONAL=(recorder)
 NNREF_LOST=()
-NNREF_DURATION_MAX=1000000  # the plant's 'duration' range is [0, 1e6] s (nodes/plant_params.py)
+NNREF_DURATION_MAX=1000000  # the plant's 'duration' range is [0, 1e6] s (PlantOptions)
 
 # nnref_duration_ok SECONDS [ZERO_OK]: true when the plant accepts SECONDS as its 'duration':
 # a number from one 0.005 s step to NNREF_DURATION_MAX, or 0 (run until stopped) when ZERO_OK
@@ -84,10 +84,11 @@ nnref_node_args() {
   local node="$1" scenario="$2" root="$3"
   local args=(--ros-args --params-file "$root/config/$node.yaml")
   case "$scenario" in
-    nominal) args+=(--params-file "$root/config/scenarios/nominal.yaml") ;;
-    uncertain) args+=(--params-file "$root/config/scenarios/uncertain.yaml") ;;
+    nominal|uncertain|unknown_model) args+=(--params-file "$root/config/scenarios/$scenario.yaml") ;;
     compensated) args+=(--params-file "$root/config/scenarios/uncertain.yaml"
                         --params-file "$root/config/scenarios/compensated.yaml") ;;
+    unknown_model_compensated) args+=(--params-file "$root/config/scenarios/unknown_model.yaml"
+                                      --params-file "$root/config/scenarios/compensated.yaml") ;;
     *) echo "unknown scenario $scenario" >&2; return 2 ;;
   esac
   printf '%s\n' "${args[@]}"
@@ -110,17 +111,17 @@ nnref_start_scenario() {
     subscribers=2
   fi
   for node in controller compensator trajectory; do
-    if [[ "$node" == compensator && "$scenario" != compensated ]]; then
+    if [[ "$node" == compensator && "$scenario" != *compensated ]]; then
       continue
     fi
     mapfile -t args < <(nnref_node_args "$node" "$scenario" "$PWD")
     args+=(-p "timing:=$timing")
-    if [[ "$node" == trajectory && "$scenario" != compensated ]]; then
+    if [[ "$node" == trajectory && "$scenario" != *compensated ]]; then
       args+=(-r /desired_trajectory:=/controller/reference_trajectory)
     fi
     nnref_start "$node" "$logs/$node.log" "$node" "${args[@]}"
   done
-  [[ "$scenario" == compensated ]] && subscribers=$((subscribers + 1))
+  [[ "$scenario" == *compensated ]] && subscribers=$((subscribers + 1))
   mapfile -t args < <(nnref_node_args plant "$scenario" "$PWD")
   nnref_start plant "$logs/plant.log" plant "${args[@]}" -p "timing:=$timing" \
     -p "lockstep.wait_for_subscribers:=$((subscribers + extra))" -p start_delay:=1.0 "$@"

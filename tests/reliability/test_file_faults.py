@@ -14,7 +14,7 @@ import subprocess
 import time
 
 import numpy as np
-from processes import recorder_args
+from processes import Processes, recorder_args
 import pytest
 
 from nnref.analysis.metrics import compute_metrics
@@ -131,7 +131,7 @@ def _no_traceback_in_cell_logs():
 
 
 @pytest.mark.timeout(90)
-def test_recorder_keeps_messages_stamped_before_1970_and_finalizes_the_bag(procs, tmp_path):
+def test_recorder_keeps_messages_stamped_before_1970_and_finalizes_the_bag(tmp_path):
     """Pre-1970 stamps: the recorder keeps every message and finalizes the bag.
 
     They are logged with the reception time (bytes unchanged), one warning per topic; SIGINT
@@ -140,74 +140,76 @@ def test_recorder_keeps_messages_stamped_before_1970_and_finalizes_the_bag(procs
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import WrenchStamped
 
-    bag_path = tmp_path / 'stamps.mcap'
-    procs.start('recorder', recorder_args(bag_path))
-    foreign = Foreign(procs.domain_id)
-    try:
-        wrench = foreign.publisher(WrenchStamped, '/ft_sensor/wrench')
-        diagnostics = foreign.publisher(DiagnosticArray, '/diagnostics')
-        foreign.wait_matched('/ft_sensor/wrench')
-        foreign.wait_matched('/diagnostics')
-        sent = [(1, 0), (-5, 0), (2, 0), (-2**31, 999_999_999), (3, 0)]
-        for sec, nanosec in sent:
-            wrench.publish(_wrench(_stamp(sec, nanosec), fx=float(sec)))
-        diagnostics.publish(_diagnostics(_stamp(-100)))
-        diagnostics.publish(_diagnostics(_stamp(-1)))
-        procs.wait_for('recorder', 'before 1970', 20, also_alive=('recorder',))
-        time.sleep(1.0)  # let the rest arrive
-        assert procs.stop('recorder', signal.SIGINT) == 0, procs.log('recorder')
-    finally:
-        foreign.close()
-    log = procs.log('recorder')
-    assert 'Traceback' not in log and '[ERROR]' not in log, log
-    warnings = [line for line in log.splitlines() if 'before 1970' in line and 'WARN' in line]
-    assert len(warnings) == 2, log  # one per topic, not one per message
-    assert 'logged with the reception time (stamp before 1970): /diagnostics 2, ' \
-           '/ft_sensor/wrench 2' in log
-    bag = read_bag(bag_path)
-    assert not bag.truncated  # summary written: finalized
-    got = sorted((m.header.stamp.sec, m.header.stamp.nanosec)
-                 for _, m in bag.messages['/ft_sensor/wrench'])
-    assert got == sorted(sent)  # nothing lost, the stamps as sent
-    assert sorted(m.header.stamp.sec for _, m in bag.messages['/diagnostics']) == [-100, -1]
+    with Processes(str(tmp_path)) as procs:
+        bag_path = tmp_path / 'stamps.mcap'
+        procs.start('recorder', recorder_args(bag_path))
+        foreign = Foreign(procs.domain_id)
+        try:
+            wrench = foreign.publisher(WrenchStamped, '/ft_sensor/wrench')
+            diagnostics = foreign.publisher(DiagnosticArray, '/diagnostics')
+            foreign.wait_matched('/ft_sensor/wrench')
+            foreign.wait_matched('/diagnostics')
+            sent = [(1, 0), (-5, 0), (2, 0), (-2**31, 999_999_999), (3, 0)]
+            for sec, nanosec in sent:
+                wrench.publish(_wrench(_stamp(sec, nanosec), fx=float(sec)))
+            diagnostics.publish(_diagnostics(_stamp(-100)))
+            diagnostics.publish(_diagnostics(_stamp(-1)))
+            procs.wait_for('recorder', 'before 1970', 20, also_alive=('recorder',))
+            time.sleep(1.0)  # let the rest arrive
+            assert procs.stop('recorder', signal.SIGINT) == 0, procs.log('recorder')
+        finally:
+            foreign.close()
+        log = procs.log('recorder')
+        assert 'Traceback' not in log and '[ERROR]' not in log, log
+        warnings = [line for line in log.splitlines() if 'before 1970' in line and 'WARN' in line]
+        assert len(warnings) == 2, log  # one per topic, not one per message
+        assert 'logged with the reception time (stamp before 1970): /diagnostics 2, ' \
+               '/ft_sensor/wrench 2' in log
+        bag = read_bag(bag_path)
+        assert not bag.truncated  # summary written: finalized
+        got = sorted((m.header.stamp.sec, m.header.stamp.nanosec)
+                     for _, m in bag.messages['/ft_sensor/wrench'])
+        assert got == sorted(sent)  # nothing lost, the stamps as sent
+        assert sorted(m.header.stamp.sec for _, m in bag.messages['/diagnostics']) == [-100, -1]
 
 
 # --- item 11: a full disk ----------------------------------------------------------------
 
 
 @pytest.mark.timeout(90)
-def test_recorder_on_a_full_disk_stops_with_one_line(procs, small_disk):
+def test_recorder_on_a_full_disk_stops_with_one_line(small_disk, tmp_path):
     """ENOSPC: one error line, exit 1, no traceback; the bag is a readable prefix."""
     from geometry_msgs.msg import WrenchStamped
 
-    disk = small_disk(32)
-    bag_path = disk / 'full.mcap'
-    procs.start('recorder', recorder_args(bag_path, '-p', 'chunk_size:=4096',
-                                          '-p', 'flush_period:=0.05'))
-    foreign = Foreign(procs.domain_id)
-    try:
-        wrench = foreign.publisher(WrenchStamped, '/ft_sensor/wrench')
-        foreign.wait_matched('/ft_sensor/wrench')
-        deadline = time.monotonic() + 60
-        k = 0
-        while procs.procs['recorder'].poll() is None:
-            assert time.monotonic() < deadline, procs.log('recorder')
-            for _ in range(20):
-                wrench.publish(_wrench(STEPS.stamp(k), fx=k * 1.2345678))
-                k += 1
-            time.sleep(0.01)
-        assert procs.wait('recorder', 10) == 1
-    finally:
-        foreign.close()
-    log = procs.log('recorder')
-    assert 'Traceback' not in log, log
-    line = _one_error_line(log)
-    assert f'cannot write {bag_path}: No space left on device; recording stopped' in line
-    bag = read_bag(bag_path)
-    assert bag.truncated and bag.recovered >= 100
-    steps = [STEPS.index(m.header.stamp) for _, m in bag.messages['/ft_sensor/wrench']]
-    assert steps == list(range(len(steps)))  # everything up to the failure is there
-    print(f'full disk: sent {k}, recovered {len(steps)}; {line}')
+    with Processes(str(tmp_path)) as procs:
+        disk = small_disk(32)
+        bag_path = disk / 'full.mcap'
+        procs.start('recorder', recorder_args(bag_path, '-p', 'chunk_size:=4096',
+                                              '-p', 'flush_period:=0.05'))
+        foreign = Foreign(procs.domain_id)
+        try:
+            wrench = foreign.publisher(WrenchStamped, '/ft_sensor/wrench')
+            foreign.wait_matched('/ft_sensor/wrench')
+            deadline = time.monotonic() + 60
+            k = 0
+            while procs.procs['recorder'].poll() is None:
+                assert time.monotonic() < deadline, procs.log('recorder')
+                for _ in range(20):
+                    wrench.publish(_wrench(STEPS.stamp(k), fx=k * 1.2345678))
+                    k += 1
+                time.sleep(0.01)
+            assert procs.wait('recorder', 10) == 1
+        finally:
+            foreign.close()
+        log = procs.log('recorder')
+        assert 'Traceback' not in log, log
+        line = _one_error_line(log)
+        assert f'cannot write {bag_path}: No space left on device; recording stopped' in line
+        bag = read_bag(bag_path)
+        assert bag.truncated and bag.recovered >= 100
+        steps = [STEPS.index(m.header.stamp) for _, m in bag.messages['/ft_sensor/wrench']]
+        assert steps == list(range(len(steps)))  # everything up to the failure is there
+        print(f'full disk: sent {k}, recovered {len(steps)}; {line}')
 
 
 @pytest.mark.slow
@@ -336,9 +338,12 @@ def test_compensator_save_onto_a_full_disk_exits_1_and_keeps_the_old_file(small_
 
 def test_scripts_check_duration_before_starting_anything():
     """--duration below one step or above the plant's range: one line, exit 2, nothing run."""
-    from nnref.nodes.plant_params import PLANT_PARAMS
+    from dataclasses import fields
 
-    (duration,) = [p for p in PLANT_PARAMS if p.name == 'duration']
+    from nnref.core.schema import spec_of
+    from nnref.nodes.plant_node import PlantOptions
+
+    (duration,) = [spec_of(f) for f in fields(PlantOptions) if f.name == 'duration']
     above = f'{duration.high * 2:.0f}'
     before = _nnref_processes()
     for script in ('cell.sh', 'demo.sh'):
