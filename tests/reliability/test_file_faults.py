@@ -130,6 +130,23 @@ def _no_traceback_in_cell_logs():
 # --- item 10: stamps before 1970 ---------------------------------------------------------
 
 
+def _handshake(procs, publisher, msg, topic, timeout=30.0):
+    """Publish ``msg`` (stamped before 1970) every 0.1 s until the recorder warns about it.
+
+    The warning proves that the recorder's side of the match is up (a publisher's
+    subscription count can be ahead of it). Returns how many were sent.
+    """
+    deadline = time.monotonic() + timeout
+    sent = 0
+    while f'{topic}: stamp' not in procs.log('recorder'):
+        assert time.monotonic() < deadline and procs.procs['recorder'].poll() is None, \
+            procs.log('recorder')
+        publisher.publish(msg)
+        sent += 1
+        time.sleep(0.1)
+    return sent
+
+
 @pytest.mark.timeout(90)
 def test_recorder_keeps_messages_stamped_before_1970_and_finalizes_the_bag(tmp_path):
     """Pre-1970 stamps: the recorder keeps every message and finalizes the bag.
@@ -149,13 +166,13 @@ def test_recorder_keeps_messages_stamped_before_1970_and_finalizes_the_bag(tmp_p
             diagnostics = foreign.publisher(DiagnosticArray, '/diagnostics')
             foreign.wait_matched('/ft_sensor/wrench')
             foreign.wait_matched('/diagnostics')
-            sent = [(1, 0), (-5, 0), (2, 0), (-2**31, 999_999_999), (3, 0)]
+            _handshake(procs, wrench, _wrench(_stamp(-5), fx=-5.0), '/ft_sensor/wrench')
+            _handshake(procs, diagnostics, _diagnostics(_stamp(-100)), '/diagnostics')
+            sent = [(1, 0), (2, 0), (-2**31, 999_999_999), (3, 0)]
             for sec, nanosec in sent:
                 wrench.publish(_wrench(_stamp(sec, nanosec), fx=float(sec)))
-            diagnostics.publish(_diagnostics(_stamp(-100)))
             diagnostics.publish(_diagnostics(_stamp(-1)))
-            procs.wait_for('recorder', 'before 1970', 20, also_alive=('recorder',))
-            time.sleep(1.0)  # let the rest arrive
+            time.sleep(1.0)  # let them arrive (reliable, matched both ways)
             assert procs.stop('recorder', signal.SIGINT) == 0, procs.log('recorder')
         finally:
             foreign.close()
@@ -163,14 +180,17 @@ def test_recorder_keeps_messages_stamped_before_1970_and_finalizes_the_bag(tmp_p
         assert 'Traceback' not in log and '[ERROR]' not in log, log
         warnings = [line for line in log.splitlines() if 'before 1970' in line and 'WARN' in line]
         assert len(warnings) == 2, log  # one per topic, not one per message
-        assert 'logged with the reception time (stamp before 1970): /diagnostics 2, ' \
-               '/ft_sensor/wrench 2' in log
         bag = read_bag(bag_path)
         assert not bag.truncated  # summary written: finalized
-        got = sorted((m.header.stamp.sec, m.header.stamp.nanosec)
-                     for _, m in bag.messages['/ft_sensor/wrench'])
-        assert got == sorted(sent)  # nothing lost, the stamps as sent
-        assert sorted(m.header.stamp.sec for _, m in bag.messages['/diagnostics']) == [-100, -1]
+        got = [(m.header.stamp.sec, m.header.stamp.nanosec)
+               for _, m in bag.messages['/ft_sensor/wrench']]
+        handshakes = got.count((-5, 0))
+        assert handshakes >= 1
+        assert sorted(stamp for stamp in got if stamp != (-5, 0)) == sorted(sent)  # all there
+        diagnostics_got = [m.header.stamp.sec for _, m in bag.messages['/diagnostics']]
+        assert diagnostics_got.count(-1) == 1 and set(diagnostics_got) == {-100, -1}
+        assert ('logged with the reception time (stamp before 1970): /diagnostics '
+                f'{len(diagnostics_got)}, /ft_sensor/wrench {handshakes + 1}') in log
 
 
 # --- item 11: a full disk ----------------------------------------------------------------
@@ -190,6 +210,7 @@ def test_recorder_on_a_full_disk_stops_with_one_line(small_disk, tmp_path):
         try:
             wrench = foreign.publisher(WrenchStamped, '/ft_sensor/wrench')
             foreign.wait_matched('/ft_sensor/wrench')
+            _handshake(procs, wrench, _wrench(_stamp(-1)), '/ft_sensor/wrench')
             deadline = time.monotonic() + 60
             k = 0
             while procs.procs['recorder'].poll() is None:
@@ -207,7 +228,8 @@ def test_recorder_on_a_full_disk_stops_with_one_line(small_disk, tmp_path):
         assert f'cannot write {bag_path}: No space left on device; recording stopped' in line
         bag = read_bag(bag_path)
         assert bag.truncated and bag.recovered >= 100
-        steps = [STEPS.index(m.header.stamp) for _, m in bag.messages['/ft_sensor/wrench']]
+        steps = [STEPS.index(m.header.stamp) for _, m in bag.messages['/ft_sensor/wrench']
+                 if m.header.stamp.sec >= 0]  # without the handshake's
         assert steps == list(range(len(steps)))  # everything up to the failure is there
         print(f'full disk: sent {k}, recovered {len(steps)}; {line}')
 
