@@ -6,7 +6,6 @@ import os
 import pytest
 
 from nnref.core.compensator import ReferenceCompensator
-from nnref.core.network import NetworkConfig
 from nnref.core.weights import (
     MAX_FILE_BYTES,
     read_weights,
@@ -14,7 +13,8 @@ from nnref.core.weights import (
     write_weights,
 )
 
-NETWORK = NetworkConfig()
+NETWORK = ReferenceCompensator().network.config  # the compensator's network shape
+N_IN, N_HIDDEN, N_OUT = NETWORK.inputs, NETWORK.hidden, NETWORK.outputs
 
 
 def _saved(tmp_path):
@@ -44,10 +44,13 @@ def _bad_files(data):
                               'is not finite'),
         'rows of lists': (_with(data, w1=[[[x] for x in row] for row in w1]),
                           'is not a number'),
-        'wrong shape': (_with(data, w1=w1[:-1]), "'w1' must be a list of 6 rows"),
-        'short row': (_with(data, w2=[row[:-1] for row in w2]), 'must be a list of 7 numbers'),
-        'other network': (_with(data, hidden=8), 'are for a 6-8-2 network'),
-        'hidden as string': (_with(data, hidden='6'), 'are for a 6-6-2 network'),
+        'wrong shape': (_with(data, w1=w1[:-1]), f"'w1' must be a list of {N_HIDDEN} rows"),
+        'short row': (_with(data, w2=[row[:-1] for row in w2]),
+                      f'must be a list of {N_HIDDEN + 1} numbers'),
+        'other network': (_with(data, hidden=N_HIDDEN + 2),
+                          f'are for a {N_IN}-{N_HIDDEN + 2}-{N_OUT} network'),
+        'hidden as string': (_with(data, hidden=str(N_HIDDEN)),
+                             f'are for a {N_IN}-{N_HIDDEN}-{N_OUT} network'),
         'unknown key': (_with(data, extra=1), 'has unknown keys extra'),
         'missing key': (json.dumps({k: v for k, v in data.items() if k != 'w2'}), 'lacks w2'),
         'other format': (_with(data, format='nnref-weights-0'), "format 'nnref-weights-0'"),
@@ -124,10 +127,11 @@ def test_atomic_save_replaces_and_keeps_the_mode(tmp_path):
     path, _ = _saved(tmp_path)
     os.chmod(path, 0o640)
     trained = ReferenceCompensator(ReferenceCompensator().config)
-    trained.network.set_weights([[0.25] * 7] * 6, [[-0.5] * 7] * 2)
+    weights = ([[0.25] * (N_IN + 1)] * N_HIDDEN, [[-0.5] * (N_HIDDEN + 1)] * N_OUT)
+    trained.network.set_weights(*weights)
     trained.save_weights(path)
     assert os.stat(path).st_mode & 0o777 == 0o640
-    assert read_weights(path, NETWORK) == ([[0.25] * 7] * 6, [[-0.5] * 7] * 2)
+    assert read_weights(path, NETWORK) == weights
     assert sorted(p.name for p in tmp_path.iterdir()) == ['w.json']
 
 
@@ -139,7 +143,7 @@ def test_save_on_a_full_disk_raises_and_keeps_the_previous_file(small_disk):
     before = target.read_bytes()
     small_disk.fill(disk)
     comp = ReferenceCompensator()
-    comp.network.set_weights([[0.125] * 7] * 6, [[0.0] * 7] * 2)
+    comp.network.set_weights([[0.125] * (N_IN + 1)] * N_HIDDEN, [[0.0] * (N_HIDDEN + 1)] * N_OUT)
     with pytest.raises(OSError) as error:
         comp.save_weights(target)
     assert error.value.errno == 28  # ENOSPC

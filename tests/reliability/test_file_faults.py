@@ -7,6 +7,7 @@ scripts as the user starts them.
 """
 
 import dataclasses
+import json
 import os
 import pathlib
 import signal
@@ -304,10 +305,14 @@ def test_weights_load_path_refuses_what_is_no_weight_file(tmp_path):
     """weights.load_path:=/dev/zero, a FIFO, booleans: one line, exit 2, nothing blocks."""
     fifo = tmp_path / 'weights.fifo'
     os.mkfifo(fifo)
+    from nnref.core.compensator import ReferenceCompensator
+
+    net = ReferenceCompensator().network.config  # the node's default network
     booleans = tmp_path / 'booleans.json'
-    booleans.write_text('{"format": "nnref-weights-1", "inputs": 6, "hidden": 6, '
-                        '"outputs": 2, "w1": ' + str([[True] * 7] * 6).lower() +
-                        ', "w2": ' + str([[0.0] * 7] * 2) + '}')
+    booleans.write_text(json.dumps({
+        'format': 'nnref-weights-1', 'inputs': net.inputs, 'hidden': net.hidden,
+        'outputs': net.outputs, 'w1': [[True] * (net.inputs + 1)] * net.hidden,
+        'w2': [[0.0] * (net.hidden + 1)] * net.outputs}))
     for path, expected in (('/dev/zero', 'not a regular file'),
                            (fifo, 'not a regular file'),
                            (booleans, 'w1[0][0] = True is not a number')):
