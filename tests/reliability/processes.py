@@ -94,6 +94,14 @@ class Processes:
         self.signal(key, signum)
         return self.wait(key, timeout)
 
+    def __enter__(self):
+        """Use as a context manager: ``close()`` on exit."""
+        return self
+
+    def __exit__(self, *exc_info):
+        """Kill what is still running."""
+        self.close()
+
     def close(self):
         """Kill every process group that is still running."""
         for proc in self.procs.values():

@@ -16,11 +16,15 @@ Every method goes through the same envelope and divergence guard (``nnref.core.e
 """
 
 from dataclasses import dataclass, replace
-import json
 import math
 
 from nnref.core.controller import ImpedanceGains
-from nnref.core.envelope import CorrectionEnvelope, DivergenceGuard, EnvelopeConfig
+from nnref.core.envelope import (
+    CorrectionEnvelope,
+    DivergenceGuard,
+    EnvelopeConfig,
+    weight_norm,
+)
 from nnref.core.learning import NnrefLaw, PaperLaw, Sample
 from nnref.core.model import TwoLinkArm, TwoLinkParameters
 from nnref.core.network import NetworkConfig
@@ -28,6 +32,7 @@ from nnref.core.outer_loop import OuterLoop, OuterLoopConfig
 from nnref.core.schema import check, param, section
 from nnref.core.signals import ReferencePoint
 from nnref.core.timing import period_param
+from nnref.core.weights import read_weights, write_weights
 
 MODES = ('learn', 'frozen', 'off')
 METHODS = ('network', 'paper', 'pi')
@@ -264,33 +269,28 @@ class ReferenceCompensator:
                                                               / self.config.period)))
 
     def save_weights(self, path):
-        """Write the network weights and shape to a JSON file (warm start)."""
+        """Write the network weights and shape to a JSON file atomically (warm start).
+
+        Raises OSError (a full disk, ...) with an existing file left unchanged; see
+        ``nnref.core.weights.write_weights``.
+        """
         if self.network is None:
             raise ValueError(f'method {self.config.method!r} has no network weights to save')
-        w1, w2 = self.network.weights()
-        n = self.network.config
-        with open(path, 'w', encoding='utf-8') as f:
-            json.dump({'format': 'nnref-weights-1', 'inputs': n.inputs, 'hidden': n.hidden,
-                       'outputs': n.outputs, 'w1': w1, 'w2': w2}, f, indent=1)
+        write_weights(path, self.network.config, *self.network.weights())
 
     def load_weights(self, path):
-        """Load weights saved by ``save_weights``; ValueError on a malformed file."""
+        """Load weights saved by ``save_weights``; ValueError (one line) on a bad file.
+
+        The file is read strictly (``nnref.core.weights.read_weights``: size, numbers, shape)
+        and its weights must be within the envelope's weight-norm bound; on any problem the
+        current weights stay.
+        """
         if self.network is None:
             raise ValueError(f'method {self.config.method!r} has no network weights to load')
-        try:
-            with open(path, encoding='utf-8') as f:
-                data = json.load(f)
-            w1, w2 = data['w1'], data['w2']
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise ValueError(f'cannot read weights from {path}: {exc}') from None
-        try:
-            finite = all(math.isfinite(float(x)) for r in list(w1) + list(w2) for x in r)
-        except (ValueError, TypeError) as exc:
-            raise ValueError(f'weights in {path} are not nested lists of numbers: {exc}') from None
-        if not finite:
-            raise ValueError(f'weights in {path} are not finite')
-        self.network.set_weights(w1, w2)
-        if not self.guard.healthy(self.network.norm()):
+        w1, w2 = read_weights(path, self.network.config)
+        # weight_norm is what network.norm() computes (its compiled twin is bit for bit equal).
+        if not self.guard.healthy(weight_norm(w1, w2)):
             raise ValueError(f'weights in {path} exceed the weight-norm bound '
                              f'{self.config.envelope.max_weight_norm}')
+        self.network.set_weights(w1, w2)
         self.guard.remember(self.network)
