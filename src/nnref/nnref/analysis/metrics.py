@@ -106,6 +106,32 @@ def _range(values):
                                                             float(np.max(values)))
 
 
+def desired_force_series(run, desired_force=None):
+    """Return F_d at the force samples of a run: ``desired_force`` if given, else the target.
+
+    Raises ValueError when neither is there (a bag without /controller/target_wrench).
+    """
+    fx = run.force['fx']
+    if desired_force is not None:
+        return np.full_like(fx, float(desired_force))
+    if run.target is not None and len(run.target):
+        return sample_hold(run.target.t, run.target['fd'], run.force.t)
+    raise ValueError('no desired force: the bag lacks /controller/target_wrench')
+
+
+def y_tracking_error(run):
+    """Return (t, desired y - tool y) where the task is known, or (None, None) without data.
+
+    The desired y is interpolated at the tool samples inside the task's time span.
+    """
+    if run.tool is None or run.desired is None or not len(run.desired) or not len(run.tool):
+        return None, None
+    tq = run.tool.t
+    within = (tq >= run.desired.t[0]) & (tq <= run.desired.t[-1])
+    error = np.interp(tq[within], run.desired.t, run.desired['y']) - run.tool['y'][within]
+    return tq[within], error
+
+
 def compute_metrics(run, *, contact_threshold=CONTACT_THRESHOLD_N, desired_force=None,
                     y_settle=Y_SETTLE_S, last_window=LAST_WINDOW_S):
     """Compute the metrics of a run (nnref.analysis.signals.RunSignals).
@@ -113,12 +139,7 @@ def compute_metrics(run, *, contact_threshold=CONTACT_THRESHOLD_N, desired_force
     desired_force overrides /controller/target_wrench (needed when the bag lacks it).
     """
     t, fx = run.force.t, run.force['fx']
-    if desired_force is not None:
-        fd = np.full_like(fx, float(desired_force))
-    elif run.target is not None and len(run.target):
-        fd = sample_hold(run.target.t, run.target['fd'], t)
-    else:
-        raise ValueError('no desired force: the bag lacks /controller/target_wrench')
+    fd = desired_force_series(run, desired_force)
     final_fd = float(fd[-1])
     contact_time, contact_index = first_crossing(t, fx, contact_threshold)
     peak_index = int(np.argmax(fx))
@@ -136,13 +157,10 @@ def compute_metrics(run, *, contact_threshold=CONTACT_THRESHOLD_N, desired_force
     rms_after, max_after = error_stats(after)
     rms_last, max_last = error_stats(error[t >= t[-1] - last_window])
     y_all = y_late = (None, None)
-    if run.tool is not None and run.desired is not None and len(run.desired) and len(run.tool):
-        tq = run.tool.t
-        within = (tq >= run.desired.t[0]) & (tq <= run.desired.t[-1])
-        y_error = np.interp(tq[within], run.desired.t, run.desired['y']) - \
-            run.tool['y'][within]
+    ty, y_error = y_tracking_error(run)
+    if ty is not None:
         y_all = error_stats(y_error)
-        y_late = error_stats(y_error[tq[within] >= y_settle])
+        y_late = error_stats(y_error[ty >= y_settle])
     correction = run.correction
     return RunMetrics(
         duration=float(t[-1] - t[0]),
