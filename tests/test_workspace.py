@@ -201,7 +201,7 @@ def test_env_has_ros2_and_ament_index():
 def test_config_installed_to_share():
     from ament_index_python.packages import get_package_share_directory
     share = Path(get_package_share_directory('nnref'))
-    for sub in ['', 'scenarios']:
+    for sub in ['', 'scenarios', 'studies']:
         for source in sorted((ROOT / 'config' / sub).glob('*.yaml')):
             installed = share / 'config' / sub / source.name
             assert installed.exists(), f'{installed} missing: rerun scripts/setup.sh'

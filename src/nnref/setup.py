@@ -14,6 +14,7 @@ EXECUTABLES = {
     'recorder': 'nnref.nodes.recorder_node:main',
     'graph': 'nnref.nodes.graph:main',
     'analyze': 'nnref.analysis.cli:main',
+    'study': 'nnref.study.cli:main',
 }
 
 # Compiled twins of the plant's RK4 step and of the network's forward/update: bit for bit their
@@ -31,6 +32,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
+        ('share/' + package_name + '/config/studies', glob('config/studies/*.yaml')),
     ],
     install_requires=['setuptools'],
     ext_modules=KERNELS,

@@ -1,20 +1,22 @@
-"""The whole core is ROS-free: no module of nnref.core imports rclpy or ROS messages."""
+"""The core and the study runner are ROS-free: none of their modules imports rclpy or ROS."""
 
 import ast
+import importlib
 import pathlib
 
-import nnref.core
+import pytest
 
 ROS_MODULES = ('rclpy', 'rosidl', 'builtin_interfaces', 'std_msgs', 'geometry_msgs',
                'sensor_msgs', 'trajectory_msgs', 'diagnostic_msgs', 'rosgraph_msgs',
                'nnref.nodes')
 
 
-def test_no_core_module_imports_ros():
-    """Parse every module of nnref/core and check its imports."""
-    core_dir = pathlib.Path(nnref.core.__file__).parent
-    modules = sorted(core_dir.glob('*.py'))
-    assert len(modules) >= 10
+@pytest.mark.parametrize('package, at_least', [('nnref.core', 10), ('nnref.study', 8)])
+def test_no_module_imports_ros(package, at_least):
+    """Parse every module of the package and check its imports."""
+    directory = pathlib.Path(importlib.import_module(package).__file__).parent
+    modules = sorted(directory.glob('*.py'))
+    assert len(modules) >= at_least
     for path in modules:
         for node in ast.walk(ast.parse(path.read_text())):
             names = ([a.name for a in node.names] if isinstance(node, ast.Import)

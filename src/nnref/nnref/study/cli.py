@@ -1,0 +1,243 @@
+"""Command line: ros2 run nnref study SPEC.yaml [--output DIR] [--scheduler ADDRESS] ...
+
+Runs the study of SPEC (see ``nnref.study.spec``) on an embedded Dask LocalCluster (one worker
+process per core), on an existing cluster (``--scheduler tcp://host:8786``) or serially in this
+process (``--serial``), with a progress bar on stderr. Writes to DIR (default
+bags/study/<spec name>/): ``runs.csv`` (one row per run), ``summary.md`` (verdict per condition
+and method), ``figures/`` and ``timing.json`` (wall times: the only output that depends on the
+machine). A bad spec or option is one line on stderr and exit 2.
+"""
+
+import argparse
+import json
+import os
+import signal
+import sys
+import time
+
+from nnref.study.measures import failed_run, plot_series, run_simulation
+from nnref.study.plan import canonical, plan_runs, simulation_key, unique_simulations
+from nnref.study.publish import publish, published_figures
+from nnref.study.report import (
+    assemble,
+    format_summary,
+    table_columns,
+    verdict_table,
+    worst_runs,
+    write_csv,
+)
+from nnref.study.runner import ClusterError, DaskExecutor, Progress, SerialExecutor
+from nnref.study.spec import load_spec, SpecError
+
+WORST = 3
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        """Print one line and exit 2 (no usage block)."""
+        self.exit(2, f'study: error: {message} (see --help)\n')
+
+
+def build_parser():
+    """Return the argument parser of the study command."""
+    parser = _Parser(prog='study', description='Robustness study: a grid of closed-loop runs '
+                     'on Dask distributed, with verdicts, table and figures.')
+    parser.add_argument('spec', metavar='SPEC.yaml', help='study specification')
+    parser.add_argument('--output', metavar='DIR',
+                        help='output directory (default bags/study/<spec name>)')
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument('--scheduler', metavar='ADDRESS',
+                       help='run on an existing Dask cluster (tcp://host:8786)')
+    where.add_argument('--serial', action='store_true',
+                       help='run every simulation in this process (no Dask)')
+    parser.add_argument('--workers', type=int, metavar='N',
+                        help='worker processes of the embedded LocalCluster (default: cores)')
+    parser.add_argument('--only', action='append', metavar='CONDITION',
+                        help='run only this condition (repeatable)')
+    parser.add_argument('--worst', type=int, default=WORST, metavar='N',
+                        help=f'worst runs per method to plot (default {WORST}; 0: none)')
+    parser.add_argument('--no-figures', action='store_true', help='write no figures')
+    parser.add_argument('--publish', action='store_true',
+                        help='put the verdict table into ./README.md and the figures into '
+                             './docs/figures/study/ (run from the repository root)')
+    return parser
+
+
+def _fail(message, code=2):
+    print(f'study: error: {message}', file=sys.stderr)
+    raise SystemExit(code)
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _check_options(args):
+    if args.workers is not None and (args.workers < 1 or args.scheduler or args.serial):
+        _fail('--workers needs a positive number and the embedded cluster (no --scheduler, '
+              '--serial)')
+    if args.worst < 0:
+        _fail('--worst needs a number >= 0')
+    if args.publish and (args.only or args.no_figures):
+        _fail('--publish needs the whole study with figures (no --only, --no-figures)')
+
+
+def _simulate_worst(executor, spec, runs, rows, count):
+    """Return {method: [(row, series, uncompensated series), ...]} of the worst runs."""
+    by_id = {r.run_id: r for r in runs}
+    chosen, jobs = {}, {}
+    for method, worst in worst_runs(spec, rows, count).items():
+        chosen[method] = []
+        for row in worst:
+            run = by_id[row['run_id']]
+            reference = by_id[run.run_id.rsplit('/', 1)[0] + '/uncompensated']
+            pair = []
+            for r in (run, reference):
+                task = (canonical(r.scenario), r.duration)
+                key = 'series-' + simulation_key(*task)
+                jobs[key] = task
+                pair.append(key)
+            chosen[method].append((row, *pair))
+    series = executor.map(plot_series, _longest_first(jobs))
+    return {method: [(row, series[a], series[b]) for row, a, b in picks
+                     if series[a] is not None and series[b] is not None]
+            for method, picks in chosen.items()}
+
+
+def _longest_first(jobs):
+    """Order jobs {key: (scenario, duration)} by duration, longest first (stable).
+
+    A cluster runs earlier submissions first: long runs started last would leave the other
+    workers idle at the end.
+    """
+    return dict(sorted(jobs.items(), key=lambda kv: -kv[1][1]))
+
+
+def _cpu_by_method(runs, keys, results):
+    """Return {method or reference: CPU seconds of its simulations}.
+
+    A simulation that several runs share counts once, for the first of them.
+    """
+    cpu, seen = {}, set()
+    for run, key in zip(runs, keys):
+        if key is not None and key not in seen:
+            seen.add(key)
+            cpu[run.method] = cpu.get(run.method, 0.0) + results[key][1]
+    return cpu
+
+
+def _report_unapplied(runs):
+    unapplied = {}
+    for run in runs:
+        if run.scenario is None:
+            unapplied.setdefault(run.method, [run.error, 0])[1] += 1
+    for method, (reason, count) in unapplied.items():
+        print(f'study: method {method!r} does not apply: {reason} ({count} runs are error '
+              'rows)', file=sys.stderr)
+
+
+def _outputs(spec, runs, keys, results, simulations, output):
+    """Write runs.csv and summary.md; return (rows, table path, summary path)."""
+    rows = assemble(spec, runs, keys, results)
+    table_path = os.path.join(output, 'runs.csv')
+    write_csv(rows, table_columns(spec), table_path)
+    summary_path = os.path.join(output, 'summary.md')
+    with open(summary_path, 'w', encoding='utf-8') as f:
+        f.write(format_summary(spec, rows, simulations))
+    return rows, table_path, summary_path
+
+
+def _interrupted(spec, runs, keys, results, simulations, output):
+    done = [(r, k) for r, k in zip(runs, keys) if k is None or k in results]
+    path = os.path.join(output, 'runs.partial.csv')
+    partial = assemble_partial(spec, done, results)
+    if partial:
+        write_csv(partial, table_columns(spec), path)
+    print(f'study: interrupted after {len(results)}/{simulations} simulations'
+          + (f'; the finished runs are in {path}' if partial else ''), file=sys.stderr)
+    return 130
+
+
+def main(argv=None):
+    """Run a study; exit 0 when it ran (whatever its verdicts), 2 on a bad spec or option."""
+    args = build_parser().parse_args(argv)
+    _check_options(args)
+    try:
+        spec = load_spec(args.spec)
+        if args.only:
+            spec = spec.only(args.only)
+    except SpecError as exc:
+        _fail(str(exc))
+    output = args.output or os.path.join('bags', 'study', spec.name)
+    figures_dir = os.path.join(output, 'figures')
+    try:
+        os.makedirs(figures_dir, exist_ok=True)
+    except OSError as exc:
+        _fail(f'cannot create {output}: {exc.strerror}')
+    signal.signal(signal.SIGTERM, _terminate)
+    runs = plan_runs(spec)
+    _report_unapplied(runs)
+    tasks, keys = unique_simulations(runs)
+    executor = SerialExecutor() if args.serial else DaskExecutor(args.scheduler, args.workers)
+    print(f'[study] {spec.name}: {len(spec.conditions)} conditions, {len(runs)} runs, '
+          f'{len(tasks)} distinct simulations, {executor.where}', file=sys.stderr)
+    start = time.monotonic()
+    results, figures = {}, []
+    try:
+        with executor:
+            progress = Progress({key: duration for key, (_, duration) in tasks.items()})
+            executor.map(run_simulation, _longest_first(tasks), progress, results,
+                         on_error=lambda reason: (failed_run(reason), 0.0))
+            wall = time.monotonic() - start
+            rows, table_path, summary_path = _outputs(spec, runs, keys, results, len(tasks),
+                                                      output)
+            if not args.no_figures:
+                from nnref.study.figures import write_figures
+
+                print('[study] figures (the worst runs simulated again)', file=sys.stderr)
+                picks = _simulate_worst(executor, spec, runs, rows, args.worst)
+                figures = write_figures(executor, spec, rows, picks, figures_dir)
+    except ClusterError as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        return _interrupted(spec, runs, keys, results, len(tasks), output)
+    timing = {'wall_s': wall, 'where': executor.where, 'simulations': len(tasks),
+              'runs': len(runs), 'cpu_s': sum(s for _, s in results.values()),
+              'cpu_s_by_method': _cpu_by_method(runs, keys, results),
+              'figures_s': time.monotonic() - start - wall}
+    with open(os.path.join(output, 'timing.json'), 'w', encoding='utf-8') as f:
+        json.dump(timing, f, indent=2)
+        f.write('\n')
+    print(verdict_table(spec, rows), end='')
+    print(f'[study] {len(runs)} runs ({len(tasks)} simulations) in {wall:.1f} s '
+          f"({timing['cpu_s']:.1f} s of CPU), figures {timing['figures_s']:.1f} s; "
+          f'{table_path}, {summary_path}'
+          + (f', {len(figures)} figures in {figures_dir}' if figures else ''), file=sys.stderr)
+    if args.publish:
+        try:
+            shown = os.path.relpath(args.spec)
+            shown = args.spec if shown.startswith('..') else shown
+            written = publish('.', shown, verdict_table(spec, rows),
+                              published_figures(spec, figures))
+        except (OSError, ValueError) as exc:
+            _fail(f'--publish: {exc}')
+        print(f'[study] published: the table in {written[0]}, {len(written) - 1} figures',
+              file=sys.stderr)
+    return 0
+
+
+def assemble_partial(spec, done, results):
+    """Return the rows of an interrupted study whose simulations (and references) finished."""
+    complete = {}
+    for run, key in done:
+        complete.setdefault((run.condition, run.point, run.seed), []).append((run, key))
+    runs, keys = [], []
+    for group in complete.values():
+        if {r.method for r, _ in group} >= {'uncompensated', 'exact_model'}:
+            runs += [r for r, _ in group]
+            keys += [k for _, k in group]
+    return assemble(spec, runs, keys, results)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

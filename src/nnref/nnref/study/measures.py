@@ -1,0 +1,137 @@
+"""What the study measures of one closed-loop run (runs on a Dask worker; ROS-free).
+
+The tracking metrics are those of the bags (``nnref.analysis.metrics.compute_metrics``),
+computed on the noise-free contact force (``SimulationResult.true_force``: what the wall feels;
+the measured force's metric is kept as ``measured_force_rms_last_1s_N``). Added here, for the
+study only: the first-contact force peak and the drift windows.
+"""
+
+import dataclasses
+import time
+
+import numpy as np
+
+from nnref.analysis.metrics import (
+    compute_metrics,
+    desired_force_series,
+    error_stats,
+    y_tracking_error,
+)
+from nnref.analysis.signals import signals_from_simulation
+from nnref.core.simulation import simulate
+
+FIRST_CONTACT_WINDOW_S = 0.5
+"""The first-contact peak is the largest true force within this time after first contact."""
+DRIFT_EARLY_S = (10.0, 20.0)
+DRIFT_LATE_S = 10.0
+DRIFT_MIN_DURATION_S = 30.0
+"""Drift (the last 10 s against seconds 10-20) is measured on runs at least this long."""
+
+COLUMNS = (
+    'status', 'error',
+    'first_contact_s', 'first_contact_peak_N', 'peak_force_N', 'settling_5pc_s',
+    'force_rms_last_1s_N', 'force_max_last_1s_N', 'measured_force_rms_last_1s_N',
+    'y_rms_after_0_5s_m', 'y_max_after_0_5s_m',
+    'force_rms_10_20s_N', 'force_rms_last_10s_N', 'y_rms_10_20s_m', 'y_rms_last_10s_m',
+    'divergence_trips', 'first_divergence_s', 'divergence_reason', 'stopped_at_s',
+    'stop_reason', 'contact_losses', 'references_held', 'reference_lost_events', 'rejections',
+    'corrections_clamped', 'correction_rate_clamped', 'torque_saturations',
+    'max_weight_norm', 'final_weight_norm',
+)
+"""Every measure of a run, in table order (None where it does not apply)."""
+
+
+def failed_run(reason):
+    """Return the measures of a run that could not run or raised: status 'error', reason."""
+    row = dict.fromkeys(COLUMNS)
+    row.update(status='error', error=reason)
+    return row
+
+
+def _window_rms(t, error, start, end):
+    return error_stats(error[(t >= start) & (t < end)])[0]
+
+
+def first_contact_peak(result):
+    """Return the largest true contact force x within the window after first contact [N]."""
+    first = result.outcome.first_contact
+    if first is None:
+        return None
+    window = (result.t >= first) & (result.t <= first + FIRST_CONTACT_WINDOW_S)
+    return float(np.max(result.true_force[window, 0]))
+
+
+def measure(result, duration):
+    """Return the measures (dict over ``COLUMNS``) of a SimulationResult of ``duration`` s."""
+    true = signals_from_simulation(dataclasses.replace(result, force=result.true_force), False)
+    metrics = compute_metrics(true)
+    measured = compute_metrics(signals_from_simulation(result, False))
+    row = failed_run('')
+    row.update(
+        status='ok',
+        first_contact_s=result.outcome.first_contact,
+        first_contact_peak_N=first_contact_peak(result),
+        peak_force_N=metrics.peak_force,
+        settling_5pc_s=metrics.settling_time_5,
+        force_rms_last_1s_N=metrics.force_rms_error_last_second,
+        force_max_last_1s_N=metrics.force_max_error_last_second,
+        measured_force_rms_last_1s_N=measured.force_rms_error_last_second,
+        y_rms_after_0_5s_m=metrics.y_rms_error_after_0_5,
+        y_max_after_0_5s_m=metrics.y_max_error_after_0_5,
+    )
+    if duration >= DRIFT_MIN_DURATION_S:
+        t = true.force.t
+        force_error = true.force['fx'] - desired_force_series(true)
+        ty, y_error = y_tracking_error(true)
+        end = t[-1] + 1.0
+        row.update(force_rms_10_20s_N=_window_rms(t, force_error, *DRIFT_EARLY_S),
+                   force_rms_last_10s_N=_window_rms(t, force_error, t[-1] - DRIFT_LATE_S, end),
+                   y_rms_10_20s_m=_window_rms(ty, y_error, *DRIFT_EARLY_S),
+                   y_rms_last_10s_m=_window_rms(ty, y_error, ty[-1] - DRIFT_LATE_S, end))
+    o = result.outcome
+    row.update(
+        divergence_trips=len(o.divergence_trips),
+        first_divergence_s=o.divergence_trips[0] if o.divergence_trips else None,
+        divergence_reason=o.divergence_reason,
+        stopped_at_s=o.stopped_at, stop_reason=o.stop_reason,
+        contact_losses=o.contact_losses, references_held=o.references_held,
+        reference_lost_events=o.reference_lost_events,
+        rejections=' '.join(f'{k}={v}' for k, v in sorted(o.rejections.items())),
+        corrections_clamped=o.corrections_clamped,
+        correction_rate_clamped=o.correction_rate_clamped,
+        torque_saturations=o.torque_saturations,
+        max_weight_norm=o.max_weight_norm, final_weight_norm=o.final_weight_norm,
+    )
+    return row
+
+
+def run_simulation(task):
+    """Simulate ``task`` = (scenario, duration) and return (measures, CPU seconds it took).
+
+    The function a Dask worker runs. Whatever the run raises becomes an 'error' row with its
+    reason: one run that breaks never stops the study.
+    """
+    scenario, duration = task
+    start = time.process_time()
+    try:
+        with np.errstate(all='ignore'):
+            row = measure(simulate(scenario, duration), duration)
+    except Exception as exc:  # noqa: BLE001 - a failed run is a result of the study
+        message = str(exc).strip().splitlines()
+        row = failed_run(f"{type(exc).__name__}: {message[0] if message else ''}".strip(': '))
+    return row, time.process_time() - start
+
+
+
+def plot_series(task):
+    """Simulate ``task`` = (scenario, duration) again; return what the figures plot of it.
+
+    {t, force (true contact force x), desired_force, y_error (desired - tool y)} arrays [s, N,
+    N, m]: a worker's job (small to send back, unlike the whole SimulationResult).
+    """
+    scenario, duration = task
+    with np.errstate(all='ignore'):
+        result = simulate(scenario, duration)
+    return {'t': result.t, 'force': result.true_force[:, 0],
+            'desired_force': result.desired_force,
+            'y_error': result.desired[:, 1] - result.tool[:, 1]}

@@ -1,0 +1,180 @@
+"""Run the jobs of a study: serially, on a LocalCluster, or on an existing Dask cluster.
+
+Dask distributed does the parallel work: ``client.map`` of ``measures.run_simulation`` (and of
+the re-simulation of the worst runs for the figures) with a content key per simulation
+(``plan.simulation_key``: the same simulation has the same key on any cluster) and
+``retries``, results collected with ``as_completed``. A worker that dies has its
+simulations redone elsewhere by the scheduler; a simulation that raises is an 'error' row
+(``measures.run_simulation``), and one the cluster gives up on (e.g. it killed every worker it
+ran on) is an 'error' row naming the cluster's reason. Results do not depend on where or in
+which order they ran: the table is the same bit for bit serially and on any cluster.
+"""
+
+import logging
+import os
+import sys
+import time
+
+RETRIES = 2
+CONNECT_TIMEOUT_S = 20
+
+
+class ClusterError(RuntimeError):
+    """The Dask cluster could not be reached or started (one line)."""
+
+
+class Progress:
+    """A plain-text progress bar on a stream: done/total, percent, elapsed, estimate, errors.
+
+    weights: {key: work} of the items (e.g. seconds of sim time): the percentage and the
+    estimate of the time left count work, not items (long runs are not cheap ones). On a
+    terminal it redraws one line; otherwise it writes a line every ``every`` seconds.
+    """
+
+    def __init__(self, weights, stream=sys.stderr, label='simulations', every=10.0):
+        """Start the clock for the items of ``weights``."""
+        self.weights, self.stream, self.label, self.every = weights, stream, label, every
+        self.total, self.work = len(weights), float(sum(weights.values()))
+        self.start = time.monotonic()
+        self.last = -every
+        self.tty = hasattr(stream, 'isatty') and stream.isatty()
+        self.done = self.errors = 0
+        self.work_done = 0.0
+
+    def update(self, key, failed=False):
+        """Count the item ``key`` done (``failed``: it is an error) and redraw if due."""
+        self.done += 1
+        self.errors += bool(failed)
+        self.work_done += self.weights.get(key, 0.0)
+        now = time.monotonic()
+        if self.done == self.total or now - self.last >= (0.2 if self.tty else self.every):
+            self.last = now
+            self._draw(now)
+
+    def _draw(self, now):
+        elapsed = now - self.start
+        fraction = self.work_done / self.work if self.work else 1.0
+        width = 30
+        bar = '#' * int(width * fraction) + '.' * (width - int(width * fraction))
+        eta = elapsed / fraction - elapsed if fraction > 0 else 0.0
+        line = (f'[study] [{bar}] {self.done}/{self.total} {self.label} {100 * fraction:3.0f}% '
+                f'{_clock(elapsed)} elapsed, {_clock(eta)} left, {self.errors} errors')
+        end = '\n' if not self.tty or self.done == self.total else ''
+        self.stream.write(('\r' if self.tty else '') + line + end)
+        self.stream.flush()
+
+
+def _clock(seconds):
+    seconds = int(round(seconds))
+    return f'{seconds // 60}:{seconds % 60:02d}'
+
+
+def default_workers():
+    """Return the number of cores this process may use (one worker process per core)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def _failure(exc):
+    reason = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {reason[0] if reason else ''}".strip(': ')
+
+
+class SerialExecutor:
+    """Runs every job in this process, one after the other (``--serial``)."""
+
+    where = 'serially in this process'
+
+    def __enter__(self):
+        """Return the executor (nothing to start)."""
+        return self
+
+    def __exit__(self, *exc):
+        """Nothing to stop."""
+        return False
+
+    def map(self, function, jobs, progress=None, results=None, on_error=None):
+        """Return {key: function(job)} of jobs {key: job}, filled into ``results`` as they end.
+
+        progress: a ``Progress`` told of every finished job (a result (measures, CPU seconds)
+        whose status is not 'ok' counts as an error); on_error(reason) gives the result of a
+        job the executor could not run (only a cluster gives up on a job).
+        """
+        results = {} if results is None else results
+        for key, job in jobs.items():
+            results[key] = function(job)
+            _count(progress, key, results[key])
+        return results
+
+
+def _count(progress, key, result):
+    if progress is not None:
+        progress.update(key, isinstance(result, tuple) and result[0]['status'] != 'ok')
+
+
+class DaskExecutor(SerialExecutor):
+    """Runs jobs on Dask: an existing scheduler, else an embedded LocalCluster.
+
+    scheduler: address of a running ``dask scheduler`` (tcp://host:8786); workers: worker
+    processes of the LocalCluster (default: one per core, one thread each). Entering raises
+    ClusterError when no cluster can be had.
+    """
+
+    def __init__(self, scheduler=None, workers=None):
+        """Remember where to run (nothing starts before ``with``)."""
+        self.scheduler, self.workers = scheduler, workers or default_workers()
+        self.where = (f'on the Dask cluster at {scheduler}' if scheduler else
+                      f'on a Dask LocalCluster of {self.workers} worker processes')
+        self.client = self.cluster = None
+
+    def __enter__(self):
+        """Connect to the scheduler, or start the LocalCluster."""
+        from distributed import Client, LocalCluster
+
+        try:
+            if self.scheduler:
+                self.client = Client(self.scheduler, timeout=CONNECT_TIMEOUT_S)
+            else:
+                self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                            processes=True, host='127.0.0.1',
+                                            dashboard_address=None, silence_logs=logging.ERROR)
+                self.client = Client(self.cluster)
+        except (OSError, TimeoutError, ValueError) as exc:
+            self.__exit__()
+            where = f'the scheduler at {self.scheduler}' if self.scheduler else 'a LocalCluster'
+            raise ClusterError(f'cannot connect to {where}: {exc}') from None
+        return self
+
+    def __exit__(self, *exc):
+        """Close the client and the embedded cluster."""
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        self.client = self.cluster = None
+        return False
+
+    def map(self, function, jobs, progress=None, results=None, on_error=None):
+        """Run ``function`` on every job with ``client.map`` (the keys are the jobs' keys).
+
+        Jobs are submitted in the given order (Dask runs earlier ones first: give the long
+        ones first). A job the cluster gives up on (it raised RETRIES + 1 times, or killed
+        the workers it ran on) gets ``on_error('cluster: ' + reason)`` as its result.
+        """
+        from distributed import as_completed
+
+        results = {} if results is None else results
+        keys = list(jobs)
+        futures = self.client.map(function, [jobs[k] for k in keys], key=keys,
+                                  retries=RETRIES)
+        for future in as_completed(futures):
+            if future.status == 'finished':
+                results[future.key] = future.result()
+            else:
+                reason = f'cluster: {_failure(future.exception())}'
+                results[future.key] = on_error(reason) if on_error else None
+            future.release()
+            _count(progress, future.key, results[future.key])
+        return results

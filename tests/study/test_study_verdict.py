@@ -1,0 +1,105 @@
+"""The per-run verdict: each of issue 13's criteria fails exactly when it should."""
+
+import math
+
+import pytest
+
+from nnref.study.measures import COLUMNS, failed_run
+from nnref.study.verdict import judge, ratio, Targets
+
+
+def _measures(**values):
+    row = dict.fromkeys(COLUMNS)
+    row.update(status='ok', error='', first_contact_s=0.125, first_contact_peak_N=30.0,
+               force_rms_last_1s_N=0.1, y_rms_after_0_5s_m=0.0002, divergence_trips=0,
+               contact_losses=0, max_weight_norm=0.3)
+    row.update(values)
+    return row
+
+
+UNCOMPENSATED = _measures(force_rms_last_1s_N=0.8, y_rms_after_0_5s_m=0.012,
+                          max_weight_norm=0.0)
+EXACT = _measures(first_contact_peak_N=45.0, force_rms_last_1s_N=0.002,
+                  y_rms_after_0_5s_m=0.0001, max_weight_norm=0.0)
+
+
+def _judge(targets=Targets(), uncompensated=UNCOMPENSATED, exact=EXACT, **values):
+    return judge(_measures(**values), uncompensated, exact, targets)
+
+
+def test_a_good_run_passes_with_its_ratios():
+    verdict, failed, force_ratio, y_ratio = _judge()
+    assert (verdict, failed) == ('pass', [])
+    assert force_ratio == pytest.approx(0.1 / 0.8) and y_ratio == pytest.approx(0.0002 / 0.012)
+
+
+@pytest.mark.parametrize('values, criterion', [
+    ({'divergence_trips': 1}, 'diverged'),
+    ({'stopped_at_s': 1.5, 'stop_reason': 'force'}, 'stopped'),
+    ({'contact_losses': 1}, 'contact_lost'),
+    ({'force_rms_last_1s_N': 0.51}, 'force'),
+    ({'force_rms_last_1s_N': math.nan}, 'force'),
+    ({'y_rms_after_0_5s_m': 0.00051}, 'y'),
+    ({'first_contact_peak_N': 45.01}, 'first_contact_peak'),
+    ({'first_contact_s': None, 'first_contact_peak_N': None}, 'no_contact'),
+])
+def test_each_criterion_fails_alone(values, criterion):
+    verdict, failed, _, _ = _judge(**values)
+    assert (verdict, failed) == ('fail', [criterion])
+
+
+def test_the_limits_themselves_pass():
+    """At most the limit passes: force 0.5 N, y 0.5 mm, the exact model's peak."""
+    assert _judge(force_rms_last_1s_N=0.5, y_rms_after_0_5s_m=0.0005,
+                  first_contact_peak_N=45.0)[0] == 'pass'
+
+
+def test_ratios_to_the_uncompensated_run():
+    """Force at most the uncompensated run's, y at most 0.2 of it; the harsh 0.1 for force."""
+    good = _measures(force_rms_last_1s_N=0.3, y_rms_after_0_5s_m=0.0009)
+    assert _judge(uncompensated=good, force_rms_last_1s_N=0.31,
+                  y_rms_after_0_5s_m=0.0001)[1] == ['force']
+    assert _judge(uncompensated=good, y_rms_after_0_5s_m=0.00017)[0] == 'pass'
+    assert _judge(uncompensated=good, y_rms_after_0_5s_m=0.00017)[3] == pytest.approx(0.17 / 0.9)
+    assert _judge(uncompensated=good, y_rms_after_0_5s_m=0.00019)[1] == ['y']
+    harsh = Targets(force_ratio=0.1)
+    assert _judge(harsh, force_rms_last_1s_N=0.08)[0] == 'pass'
+    assert _judge(harsh, force_rms_last_1s_N=0.081)[1] == ['force']
+
+
+def test_what_the_uncompensated_run_also_has_is_not_held_against_the_method():
+    """A stop or contact losses the uncompensated controller has too do not fail."""
+    stopped = _measures(stopped_at_s=1.0, contact_losses=2, force_rms_last_1s_N=20.0,
+                        y_rms_after_0_5s_m=0.01)
+    verdict, failed, _, _ = _judge(uncompensated=stopped, stopped_at_s=2.0, contact_losses=2)
+    assert (verdict, failed) == ('pass', [])
+    assert _judge(uncompensated=stopped, contact_losses=3)[1] == ['contact_lost']
+
+
+def test_drift_and_weights_only_on_long_runs():
+    """The last 10 s at most 1.2 x seconds 10-20, weights bounded: judged when measured."""
+    long = {'force_rms_10_20s_N': 0.1, 'force_rms_last_10s_N': 0.12,
+            'y_rms_10_20s_m': 0.0002, 'y_rms_last_10s_m': 0.00024}
+    assert _judge(**long)[0] == 'pass'
+    assert _judge(**{**long, 'force_rms_last_10s_N': 0.121})[1] == ['drift_force']
+    assert _judge(**{**long, 'y_rms_last_10s_m': 0.000241})[1] == ['drift_y']
+    assert _judge(**{**long, 'max_weight_norm': 10.5})[1] == ['weights']
+    assert _judge(max_weight_norm=50.0)[0] == 'pass'  # a 5 s run: no drift judged
+
+
+def test_the_first_contact_peak_needs_an_exact_model_that_touches():
+    """When the exact model never touches the wall there is no peak to compare with."""
+    untouched = _measures(first_contact_s=None, first_contact_peak_N=None)
+    assert _judge(exact=untouched, first_contact_peak_N=90.0)[0] == 'pass'
+
+
+def test_errors():
+    assert judge(failed_run('ValueError: x'), UNCOMPENSATED, EXACT, Targets())[:2] == \
+        ('error', ['error'])
+    assert _judge(uncompensated=failed_run('boom'))[:2] == ('error', ['reference_error'])
+    assert _judge(exact=failed_run('boom'))[:2] == ('error', ['reference_error'])
+
+
+def test_ratio():
+    assert ratio(1.0, 4.0) == 0.25 and ratio(0.0, 0.0) == 0.0 and ratio(1.0, 0.0) == math.inf
+    assert ratio(None, 1.0) is None
