@@ -5,7 +5,7 @@
 # model guess, joint friction (4, 2) + (2, 1)) unless it says otherwise, and varies it one
 # factor at a time (sweep), in full products, in chosen hard combinations or in seeded random
 # samples. Every point runs with seeds 1-5 (network weights and sensor noise) for every method,
-# plus its two reference runs (uncompensated; exact model), against which the verdicts of
+# plus its two reference runs (uncompensated; nominal: exact model, no friction), against which the verdicts of
 # nnref/study/verdict.py are judged (issue 13's targets).
 name: robustness
 description: >-
@@ -24,7 +24,7 @@ methods:
   # A classical PI outer loop through the same reference-only interface (issue 13).
   pi: {compensator.method: 'pi'}
   # The paper as printed (issue 13).
-  paper: {compensator.profile: 'paper'}
+  paper: {compensator.method: 'paper'}
 
 conditions:
   - name: base

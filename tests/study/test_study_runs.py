@@ -2,6 +2,7 @@
 
 import csv
 import dataclasses
+from dataclasses import replace
 import json
 
 import numpy as np
@@ -10,6 +11,7 @@ from study_helpers import study, TINY, write_spec
 
 from nnref.analysis.metrics import compute_metrics
 from nnref.analysis.signals import signals_from_simulation
+from nnref.core.friction import JointFriction
 from nnref.core.scenarios import scenario, with_factors
 from nnref.core.simulation import simulate
 from nnref.study.measures import measure, run_simulation
@@ -43,7 +45,7 @@ def test_raising_and_diverging_runs_are_rows_with_their_reason(tmp_path):
     assert result.returncode == 0, result.stderr
     rows = {r['run_id']: r for r in _rows(out / 'runs.csv')}
     assert len(rows) == 3 * 3
-    for name in ('network', 'uncompensated', 'exact_model'):
+    for name in ('network', 'uncompensated', 'nominal'):
         raised = rows[f'unreachable/p000/s1/{name}']
         assert raised['status'] == 'error'
         assert raised['error'] == ('ValueError: tool position (0.48, 2.0) is outside the '
@@ -98,15 +100,17 @@ def test_drift_windows_of_a_long_run():
 
 
 def test_reference_runs():
-    """uncompensated: no compensator; exact_model: also the plant's own rigid-body model."""
+    """uncompensated: no compensator; nominal: the plant's own rigid-body model, no friction."""
     s = with_factors(scenario('unknown_model_compensated'), {'wall_stiffness': 2000.0})
     plain = reference_scenario(s, 'uncompensated')
-    exact = reference_scenario(s, 'exact_model')
+    exact = reference_scenario(s, 'nominal')
     assert plain.compensator is None and plain.controller == s.controller
     assert plain.plant == s.plant and plain.task == s.task
     model = exact.controller.model
     assert (model.kind, model.inertia_scale, model.bias_scale) == ('rigid_body', 1.0, 1.0)
-    assert model.rigid_body == s.plant.arm and exact.plant == s.plant
+    assert model.rigid_body == s.plant.arm
+    assert exact.plant == replace(s.plant, friction=JointFriction())
+    assert s.plant.friction != JointFriction()
 
 
 def test_identical_runs_are_simulated_once_and_the_seed_of_a_silent_sensor_changes_nothing():
@@ -122,7 +126,7 @@ def test_identical_runs_are_simulated_once_and_the_seed_of_a_silent_sensor_chang
     by = {(r.condition, r.method): set() for r in runs}
     for r, k in zip(runs, keys):
         by[(r.condition, r.method)].add(k)
-    assert len(by[('quiet', 'uncompensated')]) == 1 and len(by[('quiet', 'exact_model')]) == 1
+    assert len(by[('quiet', 'uncompensated')]) == 1 and len(by[('quiet', 'nominal')]) == 1
     assert len(by[('quiet', 'network')]) == 3  # the seed sets the network's weights
     assert len(by[('noisy', 'uncompensated')]) == 3
     assert len(tasks) == 2 + 3 + 3 * 3
@@ -142,7 +146,7 @@ def test_outputs_of_a_study(tmp_path):
     assert len(rows) == 7 * 2 * 4
     assert [r['run_id'] for r in rows[:4]] == ['base/p000/s1/none', 'base/p000/s1/network',
                                                'base/p000/s1/uncompensated',
-                                               'base/p000/s1/exact_model']
+                                               'base/p000/s1/nominal']
     first = rows[1]
     assert float(first['force_rms_last_1s_N']) > 0 and repr(float(
         first['force_rms_last_1s_N'])) == first['force_rms_last_1s_N']
@@ -219,5 +223,5 @@ def test_sigterm_keeps_the_finished_runs(tmp_path):
     groups = {}
     for r in rows:
         groups.setdefault((r['condition'], r['point'], r['seed']), set()).add(r['method'])
-    assert all({'uncompensated', 'exact_model'} <= methods for methods in groups.values())
+    assert all({'uncompensated', 'nominal'} <= methods for methods in groups.values())
     assert all(r['verdict'] in ('pass', 'fail') for r in rows if r['role'] == 'method')

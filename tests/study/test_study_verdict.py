@@ -49,7 +49,7 @@ def test_each_criterion_fails_alone(values, criterion):
 
 
 def test_the_limits_themselves_pass():
-    """At most the limit passes: force 0.5 N, y 0.5 mm, the exact model's peak."""
+    """At most the limit passes: force 0.5 N, y 0.5 mm, the nominal run's peak."""
     assert _judge(force_rms_last_1s_N=0.5, y_rms_after_0_5s_m=0.0005,
                   first_contact_peak_N=45.0)[0] == 'pass'
 
@@ -87,8 +87,8 @@ def test_drift_and_weights_only_on_long_runs():
     assert _judge(max_weight_norm=50.0)[0] == 'pass'  # a 5 s run: no drift judged
 
 
-def test_the_first_contact_peak_needs_an_exact_model_that_touches():
-    """When the exact model never touches the wall there is no peak to compare with."""
+def test_the_first_contact_peak_needs_a_nominal_run_that_touches():
+    """When the nominal run never touches the wall there is no peak to compare with."""
     untouched = _measures(first_contact_s=None, first_contact_peak_N=None)
     assert _judge(exact=untouched, first_contact_peak_N=90.0)[0] == 'pass'
 

@@ -233,7 +233,7 @@ def assemble_partial(spec, done, results):
         complete.setdefault((run.condition, run.point, run.seed), []).append((run, key))
     runs, keys = [], []
     for group in complete.values():
-        if {r.method for r, _ in group} >= {'uncompensated', 'exact_model'}:
+        if {r.method for r, _ in group} >= {'uncompensated', 'nominal'}:
             runs += [r for r, _ in group]
             keys += [k for _, k in group]
     return assemble(spec, runs, keys, results)

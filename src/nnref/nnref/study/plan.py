@@ -5,9 +5,12 @@ point's factors, the seed, then the method's overrides (or the reference's chang
 reference runs of every point and seed, which the verdicts compare against:
 
 - ``uncompensated``: the same condition without compensator (the sealed controller alone);
-- ``exact_model``: that, with the controller's model exact (rigid body with the plant's own
-  data, both scales 1): the nominal controller whose first-contact peak a method must not
-  exceed.
+- ``nominal``: the impedance as designed: that, with the controller's model exact (rigid
+  body with the plant's own data, both scales 1) and no joint friction (the paper's nominal
+  case, Sec. V-B, in the condition's wall, task and sensor): the first-contact peak a method
+  must not exceed. (With the condition's friction an exact model approaches more slowly than
+  the designed impedance, so a compensator that cancels the friction would be judged against a
+  peak the design never has.)
 
 Identical runs (the same scenario and duration, the sensor's seed ignored when it has no
 noise: e.g. the reference runs of every seed of a noise-free point) are simulated once
@@ -19,18 +22,19 @@ import hashlib
 from typing import Any, Optional
 
 from nnref.core.controller import NominalModel
+from nnref.core.friction import JointFriction
 from nnref.core.scenarios import with_factors
 from nnref.core.schema import replace_path
 
-REFERENCES = ('uncompensated', 'exact_model')
+REFERENCES = ('uncompensated', 'nominal')
 
 
 def reference_scenario(s, reference):
     """Return the reference run ``reference`` (see ``REFERENCES``) of scenario ``s``."""
     s = replace(s, compensator=None)
-    if reference == 'exact_model':
-        s = replace(s, controller=replace(s.controller,
-                                          model=NominalModel(rigid_body=s.plant.arm)))
+    if reference == 'nominal':
+        s = replace(s, plant=replace(s.plant, friction=JointFriction()),
+                    controller=replace(s.controller, model=NominalModel(rigid_body=s.plant.arm)))
     return s
 
 

@@ -52,7 +52,7 @@ def assemble(spec, runs, keys, results):
             continue
         at = (row['condition'], row['point'], row['seed'])
         verdict, failed, force_ratio, y_ratio = judge(
-            row, references[at + ('uncompensated',)], references[at + ('exact_model',)],
+            row, references[at + ('uncompensated',)], references[at + ('nominal',)],
             targets[row['condition']])
         row.update(verdict=verdict, failed=' '.join(failed), force_ratio=force_ratio,
                    y_ratio=y_ratio)
@@ -200,9 +200,10 @@ def format_summary(spec, rows, simulations):
             f'reference runs), {simulations} distinct simulations, {len(spec.conditions)} '
             'conditions.', '',
             'A method passes a condition point and seed when it meets every target against '
-            'the reference runs of the same point and seed (uncompensated; exact model for the '
-            'first-contact peak): see `nnref/study/verdict.py`. Cells: passed/total and the '
-            'failed criteria with their counts.', '',
+            'the reference runs of the same point and seed (uncompensated; the nominal '
+            'controller, exact model without joint friction, for the first-contact peak): see '
+            '`nnref/study/verdict.py`. Cells: passed/total and the failed criteria with their '
+            'counts.', '',
             '## Verdict per condition', '', verdict_table(spec, rows).rstrip(), '']
     errors = {}
     for r in rows:

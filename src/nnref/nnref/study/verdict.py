@@ -2,8 +2,8 @@
 
 Every run of a compared method is judged against two reference runs of the same condition
 point and seed (``nnref.study.plan.REFERENCES``): the uncompensated controller and the
-exact-model (nominal) controller, both without compensator. Criteria (a failed one is named in
-the run's ``failed`` column):
+nominal controller (exact model, no joint friction), both without compensator. Criteria (a
+failed one is named in the run's ``failed`` column):
 
 - ``error``: the run raised (or could not be built);
 - ``diverged``: the compensator's divergence guard tripped;
@@ -14,7 +14,7 @@ the run's ``failed`` column):
 - ``y``: RMS y error after 0.5 s above ``y_rms`` or above ``y_ratio`` times the uncompensated
   run's;
 - ``first_contact_peak``: the true-force peak after first contact above ``peak_ratio`` times
-  the exact-model run's (not judged when the exact model never touches the wall); ``no_contact``:
+  the nominal run's (not judged when the nominal run never touches the wall); ``no_contact``:
   the run never touches the wall;
 - drift, on runs of at least ``measures.DRIFT_MIN_DURATION_S``: ``drift_force``, ``drift_y``:
   the RMS error of the last 10 s above ``drift_ratio`` times that of seconds 10-20;
@@ -41,7 +41,7 @@ class Targets:
     y_ratio: float = param(0.2, "largest ratio of that error to the uncompensated run's",
                            low=0.0, high=1e9)
     peak_ratio: float = param(1.0, "largest ratio of the first-contact force peak to the "
-                              "exact-model run's", low=0.0, high=1e9)
+                              "nominal run's", low=0.0, high=1e9)
     drift_ratio: float = param(1.2, 'largest ratio of the RMS error of the last 10 s to that '
                                'of seconds 10-20 (long runs)', low=0.0, high=1e9)
     weight_norm: float = param(10.0, "largest weight norm of the network (bounded weights; "
