@@ -90,6 +90,12 @@ compensator:
       relearn_delay: 1.0
       # trips after which 'relearn' stays in pass-through
       max_relearns: 3
+      # factor on the learning gains at every 'relearn'
+      relearn_scale: 0.5
+      # steps over which saturation is counted
+      saturation_window: 100
+      # the guard trips when the envelope clamped phi in more than this many of the last saturation_window steps
+      saturation_limit: 20
     # lockstep: wait for every step; realtime: a wall-clock period
     timing: 'lockstep'
     weights:

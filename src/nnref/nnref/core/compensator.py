@@ -15,6 +15,7 @@ what eq. (10) gives with the correction phi = (phi_p, phi_f):
 Every method goes through the same envelope and divergence guard (``nnref.core.envelope``).
 """
 
+from collections import deque
 from dataclasses import dataclass, replace
 import math
 
@@ -200,6 +201,7 @@ class ReferenceCompensator:
         self.guard = DivergenceGuard(config.envelope)
         self._rearm_step = None  # step count at which a 'relearn' fallback learns again
         self._steps = 0
+        self._saturated = deque(maxlen=config.envelope.saturation_window)
         if self.network is not None:
             self.guard.remember(self.network)
 
@@ -255,6 +257,11 @@ class ReferenceCompensator:
         elif not (math.isfinite(phi[0]) and math.isfinite(phi[1])):
             phi = (0.0, 0.0)
         phi_p, phi_f = self.phi = self.envelope.apply(phi)
+        if learn and not guard.tripped:
+            saturated = self._saturated
+            saturated.append(self.envelope.saturated)
+            if sum(saturated) > c.envelope.saturation_limit:
+                self._trip('correction saturated at the envelope (unstable learning)')
         if self.law.velocity_channel:
             return rewrite_velocity(raw, phi_p, phi_f)
         return rewrite_reference(raw, phi_p, phi_f, sample.contact)
@@ -263,8 +270,9 @@ class ReferenceCompensator:
         """Trip the guard and fall back as ``envelope.fallback`` says."""
         env = self.config.envelope
         self.guard.trip(self.network, reason)
+        self._saturated.clear()
         if env.fallback == 'relearn' and self.guard.trip_count <= env.max_relearns:
-            self.law.reset()
+            self.law.reset(env.relearn_scale ** self.guard.trip_count)
             self._rearm_step = self._steps + max(1, int(round(env.relearn_delay
                                                               / self.config.period)))
 

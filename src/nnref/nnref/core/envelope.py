@@ -9,8 +9,11 @@ The compensator's own protection, before anything reaches the sealed controller:
   above ``max_weight_norm``, trip it. Tripped, learning is frozen and the compensator falls
   back to the last good weights ('last_good'), passes the raw trajectory through
   ('pass_through', until restart) or passes it through for ``relearn_delay`` and then learns
-  again from the initial weights ('relearn', the default; after ``max_relearns`` trips it
-  stays in pass-through). Restoring saturated "last good" weights would keep phi pinned.
+  again from the initial weights with its learning gains scaled by ``relearn_scale`` ('relearn',
+  the default; after ``max_relearns`` trips it stays in pass-through). Restoring saturated
+  "last good" weights would keep phi pinned. A correction that keeps hitting the envelope
+  (``saturation_limit`` of the last ``saturation_window`` steps) trips the guard too: an
+  unstable learning loop saturates long before its weights grow large.
 
 The defaults never bind a normal run (the compensated 20 s run stays below a tenth of each).
 """
@@ -33,8 +36,11 @@ class EnvelopeConfig:
     max_rate: largest change of (phi_p, phi_f) per control step.
     max_weight_norm: Frobenius norm of all weights above which the network has diverged.
     fallback: what a tripped guard does: 'relearn', 'last_good' weights (frozen) or
-        'pass_through' (see the module docstring); relearn_delay [s], max_relearns: of
-        'relearn'.
+        'pass_through' (see the module docstring); relearn_delay [s], max_relearns,
+        relearn_scale (the learning gains are multiplied by it at every relearn): of 'relearn'.
+    saturation_window, saturation_limit: a law whose correction keeps hitting the envelope is
+        unstable (a normal run clamps at most a few steps, at impact): more than
+        saturation_limit clamped steps in the last saturation_window trip the guard.
     """
 
     max_correction: tuple = param((0.1, 0.5), 'bounds of |phi_p| [m] and |phi_f| [m or m/s]',
@@ -50,6 +56,13 @@ class EnvelopeConfig:
                                  unit='s', low=0.0, high=3600.0)
     max_relearns: int = param(3, "trips after which 'relearn' stays in pass-through", low=0,
                               high=1000)
+    relearn_scale: float = param(0.5, "factor on the learning gains at every 'relearn'",
+                                 low=0.0, open_low=True, high=1.0)
+    saturation_window: int = param(100, 'steps over which saturation is counted', low=1,
+                                   high=100000)
+    saturation_limit: int = param(20, 'the guard trips when the envelope clamped phi in more '
+                                  'than this many of the last saturation_window steps',
+                                  low=0, high=100000)
 
     def __post_init__(self):
         """Validate the bounds."""
@@ -65,9 +78,11 @@ class CorrectionEnvelope:
         self.previous = None  # the first output has no rate to limit (e.g. a warm start)
         self.clamped = 0
         self.rate_clamped = 0
+        self.saturated = False  # the last apply() clamped
 
     def apply(self, phi):
         """Return phi within the envelope (unchanged, bit for bit, when inside it)."""
+        clamps = self.clamped + self.rate_clamped
         out = []
         previous = self.previous or (None, None)
         for value, prev, bound, rate in zip(phi, previous, self.config.max_correction,
@@ -80,6 +95,7 @@ class CorrectionEnvelope:
                 self.rate_clamped += 1
             out.append(value)
         self.previous = (out[0], out[1])
+        self.saturated = self.clamped + self.rate_clamped != clamps
         return self.previous
 
 

@@ -28,6 +28,7 @@ meaning with the contact state as eq. (10) writes it.
 - no learning of phi_f in free space, so the approach and the impact are the controller's own.
 """
 
+from dataclasses import replace
 import math
 import random
 from typing import NamedTuple
@@ -95,16 +96,18 @@ class PaperLaw:
 
     velocity_channel = False
 
-    def __init__(self, config):
-        """Create the network of ``config.network`` (6 inputs, 2 outputs)."""
+    def __init__(self, config, scale=1.0):
+        """Create the network of ``config.network`` (6 inputs, 2 outputs), rates x scale."""
         self.config = config
-        self.network = NeuralNetwork(config.network)
+        net = config.network
+        self.network = NeuralNetwork(replace(net, learning_rates=tuple(
+            scale * rate for rate in net.learning_rates)))
         self.training_signal = (0.0, 0.0)
         self._previous = None  # (eps_dot, E_dot, F_d - F_e) of the last step
 
-    def reset(self):
-        """Restart from the initial weights."""
-        self.__init__(self.config)
+    def reset(self, scale=1.0):
+        """Restart from the initial weights, the learning rates multiplied by ``scale``."""
+        self.__init__(self.config, scale)
 
     def step(self, sample, learn):
         """Learn from the previous output (eq. 25) if ``learn``; return phi of this step."""
@@ -146,9 +149,15 @@ class NnrefLaw:
 
     velocity_channel = True
 
-    def __init__(self, config):
-        """Create the network (7 inputs, 3 outputs): W1 random features, W2 zero."""
+    def __init__(self, config, scale=1.0):
+        """Create the network (7 inputs, 3 outputs): W1 random features, W2 zero.
+
+        scale multiplies the trackers' gains and the network's rates (a 'relearn' fallback).
+        """
         self.config = config
+        lc = config.learning
+        self._tracker_gains = tuple(scale * g for g in lc.tracker_gains)
+        self._rates = tuple(scale * r for r in lc.map_rates + (lc.force_rate,))
         lc, nc = config.learning, config.network
         self.network = NeuralNetwork(type(nc)(hidden=nc.hidden, learning_rates=(0.0,) * 3,
                                               momentum=0.0, init_scale=0.0, seed=nc.seed,
@@ -161,9 +170,9 @@ class NnrefLaw:
         self.training_signal = (0.0, 0.0)
         self._previous = None  # (sample, applied force-tracking output, theta) of last step
 
-    def reset(self):
-        """Restart from the initial weights, trackers at zero."""
-        self.__init__(self.config)
+    def reset(self, scale=1.0):
+        """Restart from the initial weights, trackers at zero, gains multiplied by scale."""
+        self.__init__(self.config, scale)
 
     def step(self, sample, learn):
         """Learn from the previous step's residuals if ``learn``; return phi of this step."""
@@ -179,11 +188,11 @@ class NnrefLaw:
             r_f += k_f * force_output  # the force-tracking output is not the tracker's business
             self.training_signal = (r_p, r_f)
             keep = 1.0 - lc.tracker_leak
-            self.theta = (keep * theta[0] + lc.tracker_gains[0] * r_p,
-                          keep * theta[1] + lc.tracker_gains[1] * r_f)
+            gains = self._tracker_gains
+            self.theta = (keep * theta[0] + gains[0] * r_p, keep * theta[1] + gains[1] * r_f)
             force_error = (prev.f_d - prev.fx) / g.force_damping if prev.contact else 0.0
             needed = (theta[0] + r_p / k_p, theta[1] + r_f / k_f, force_error)
-            net.normalized_update(needed, lc.map_rates + (lc.force_rate,), lc.normalization)
+            net.normalized_update(needed, self._rates, lc.normalization)
         out = net.forward(network_inputs(sample, c.scaling, lc.direction_scale))
         force_output = out[2] if sample.contact else 0.0
         self._previous = (sample, force_output, self.theta)

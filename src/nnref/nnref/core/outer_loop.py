@@ -43,20 +43,23 @@ class OuterLoop:
     velocity_channel = True
     network = None
 
-    def __init__(self, config):
-        """Start with empty integrals."""
+    def __init__(self, config, scale=1.0):
+        """Start with empty integrals; scale multiplies every gain (a 'relearn' fallback)."""
         self.config = config
+        loop = config.outer_loop
+        self._gains = tuple(tuple(scale * k for k in pair)
+                            for pair in (loop.y_gains, loop.force_gains))
         self.integrals = (0.0, 0.0)
         self.training_signal = (0.0, 0.0)
 
-    def reset(self):
-        """Empty the integrals."""
-        self.integrals = (0.0, 0.0)
+    def reset(self, scale=1.0):
+        """Empty the integrals; multiply the gains by ``scale``."""
+        self.__init__(self.config, scale)
 
     def step(self, sample, learn):
         """Integrate the errors of this step if ``learn``; return phi of this step."""
         c = self.config
-        (kp_y, ki_y), (kp_f, ki_f) = c.outer_loop.y_gains, c.outer_loop.force_gains
+        (kp_y, ki_y), (kp_f, ki_f) = self._gains
         bound_p, bound_f = c.envelope.max_correction
         eps = sample.raw.y - sample.y
         force_error = sample.f_d - sample.fx if sample.contact else 0.0
