@@ -322,3 +322,21 @@ def test_relearn_fallback_passes_through_then_learns_again():
     trip = r.outcome.divergence_trips[0]
     assert len(r.outcome.divergence_trips) == 1
     assert np.all(np.abs(r.phi[r.t > trip + ramp]) < 1e-12)
+
+
+def test_saturated_correction_trips_before_the_cell_is_hurt():
+    """A law made unstable by the model (identity D-hat, 3x joint 2's inertia) saturates phi.
+
+    The saturation check trips the guard and the relearn fallback tries again with halved
+    gains: the cell keeps its contact and never reaches the protective stop, which it does
+    when the check is off (saturation_limit as large as the window).
+    """
+    cell = with_factors(scenario('compensated'), {'model_kind': 'identity',
+                                                 'model_inertia_scale': 0.85})
+    guarded = simulate(cell, 3.0).outcome
+    assert guarded.divergence_trips and guarded.stopped_at is None
+    assert guarded.contact_losses == 0
+    assert 'saturated' in guarded.divergence_reason
+    unguarded = simulate(with_factors(cell, {'compensator.envelope.saturation_limit': 100}),
+                         3.0).outcome
+    assert unguarded.stopped_at is not None
