@@ -5,7 +5,7 @@ import random
 import numpy as np
 import pytest
 
-from nnref.core.timing import PeriodErrors
+from nnref.core.timing import PeriodErrors, ReferenceTiming
 
 
 def test_percentiles_match_numpy_within_one_bin():
@@ -37,3 +37,34 @@ def test_empty_and_invalid():
         PeriodErrors(bin_width=0.0)
     with pytest.raises(ValueError):
         PeriodErrors().percentile(101.0)
+
+
+def test_reference_timing_latency_and_age():
+    """Latency: arrival after the sensors of its step; age: first use after them (ms)."""
+    timing = ReferenceTiming(keep=4)
+    for k in range(10):
+        t = 0.005 * k
+        timing.sensors(k, t)
+        timing.sensors(k, t + 0.004)       # a re-published step: its first arrival counts
+        timing.reference(k, t + 0.001)     # 1 ms after the sensors of step k
+        timing.reference(k, t + 0.003)     # the same reference again: not a sample
+        timing.used(k, t + 0.005 + 0.0002)  # first used at the next step
+    timing.used(2, 1.0)  # step 2's sensor arrival is forgotten (keep = 4): no sample
+    m = timing.measurements()
+    assert m['reference_latency_samples'] == 10 and m['reference_age_samples'] == 10
+    assert 1.0 <= m['reference_latency_p50_ms'] <= 1.0 + 0.01 + 1e-9
+    assert 5.2 <= m['reference_age_p99_ms'] <= 5.2 + 0.01 + 1e-9
+    assert abs(m['reference_age_max_ms'] - 5.2) < 1e-9
+
+
+def test_reference_timing_restarted_plant_starts_over():
+    """Steps jumping back (a new plant run) forget the old run's arrivals."""
+    timing = ReferenceTiming()
+    for k in range(50):
+        timing.sensors(k, float(k))
+    timing.sensors(0, 100.0)
+    timing.reference(0, 100.002)
+    timing.reference(30, 100.003)  # step 30 of the old run: forgotten
+    assert timing.latency.count == 1 and abs(timing.latency.max - 0.002) < 1e-9
+    with pytest.raises(ValueError):
+        ReferenceTiming(keep=0)

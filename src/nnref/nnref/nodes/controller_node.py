@@ -5,12 +5,15 @@ Its inputs are only its sensors (/joint_states, /ft_sensor/wrench), its referenc
 outputs are /controller/joint_command and /diagnostics. It has no hook for compensation.
 """
 
+import time
+
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from nnref.core.controller import ImpedanceController
 from nnref.core.supervisor import ControllerSupervisor
+from nnref.core.timing import ReferenceTiming
 from nnref.nodes.base import ERROR, NnrefNode, WARN
 from nnref.nodes.controller_params import controller_config, CONTROLLER_PARAMS
 from nnref.nodes.interface import (
@@ -43,6 +46,8 @@ class ControllerNode(NnrefNode):
     ``safety.reference.max_missed_steps`` misses 'reference_lost' latches.
     Realtime: computes on every joint state with the latest valid reference and target.
     A protective stop latches when |F_e| exceeds ``safety.stop.force_limit``.
+    Both: the latency and age of the references it uses (``ReferenceTiming``, on its own
+    steady clock) go to /diagnostics as reference_latency_* and reference_age_* [ms].
     """
 
     def __init__(self, **kwargs):
@@ -66,6 +71,7 @@ class ControllerNode(NnrefNode):
         self._last_command = None
         self._waiting_since = None
         self._logged_reasons = set()
+        self._timing = ReferenceTiming()  # monitoring only: never changes what is computed
         if self.lockstep:
             self.wall_timer(0.002, self._check_timeout)
 
@@ -75,6 +81,7 @@ class ControllerNode(NnrefNode):
             self.count('joint_states_rejected')
             return
         self.sensors_seen()
+        self._timing.sensors(k, time.monotonic())
         self.note_sensor_step(k)
         self.clear_fault('sensors_lost')
         if k < self.last_step:
@@ -105,6 +112,7 @@ class ControllerNode(NnrefNode):
                 self.get_logger().warning(f'reference stamped step {k} rejected ({reason}); '
                                           'further rejections are counted in /diagnostics')
             return
+        self._timing.reference(k, time.monotonic())
         self._try_step(k)
 
     def _on_target(self, msg):
@@ -158,6 +166,7 @@ class ControllerNode(NnrefNode):
                            'last valid one', level=WARN)
         else:
             self.clear_fault('reference_late')
+            self._timing.used(sup.guard.last_valid_step, time.monotonic())  # a fresh reference
         for event in sup.events:
             if event == 'lost':
                 n = sup.guard.config.max_missed_steps
@@ -207,6 +216,8 @@ class ControllerNode(NnrefNode):
     def publish_diagnostics(self):
         """Publish health, faults and counters, the supervisor's counters included."""
         self._sync_counters()
+        if hasattr(self, '_timing'):
+            self.measurements.update(self._timing.measurements())
         super().publish_diagnostics()
 
     def _sync_counters(self):
