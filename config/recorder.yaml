@@ -25,3 +25,7 @@ recorder:
     chunk_size: 262144
     # seconds (wall clock) between forced chunk writes: at most this much is lost on SIGKILL
     flush_period: 1.0
+    # recorded topics that must each have a matched publisher before /joint_states is
+    # subscribed: a lockstep plant, which counts its /joint_states subscribers, then starts only
+    # once the recorder hears every node (scripts/cell.sh sets them); empty: all at once
+    wait_for_publishers: []

@@ -4,11 +4,12 @@
 # scripts/compensator.sh in front of it (another shell), or run it --direct.
 #
 #   scripts/cell.sh [--scenario nominal|uncertain] [--duration S] [--direct] [--realtime]
-#                   [--record FILE.mcap]
+#                   [--record FILE.mcap] [--logs DIR]
 #
 # --duration 0 runs until Ctrl-C (default 5 s of sim time). --direct remaps the task onto the
 # controller's reference (no compensator). In lockstep the plant waits for the compensator
-# before its first step. Ctrl-C or SIGTERM stops every process this script started.
+# before its first step. --logs: the per-process logs (default bags/logs/cell). Ctrl-C or
+# SIGTERM stops every process this script started.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -17,6 +18,7 @@ DURATION=5.0
 DIRECT=0
 TIMING=lockstep
 RECORD=''
+LOGS=''
 
 fail() {
   echo "[cell] error: $*" >&2
@@ -37,7 +39,10 @@ while (($#)); do
     --record)
       [[ $# -ge 2 ]] || fail '--record needs a file name'
       RECORD="$(realpath -m -- "$2")"; shift 2 ;;
-    -h|--help) sed -n '2,11p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --logs)
+      [[ $# -ge 2 ]] || fail '--logs needs a directory'
+      LOGS="$(realpath -m -- "$2")"; shift 2 ;;
+    -h|--help) sed -n '2,12p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) fail "unknown option '$1' (see --help)" ;;
   esac
 done
@@ -49,15 +54,22 @@ source "$ROOT/scripts/env.sh"
 # shellcheck source=scripts/lib/graph.sh
 source "$ROOT/scripts/lib/graph.sh"
 cd "$ROOT"
-LOGS="$ROOT/bags/logs/cell"
-mkdir -p "$LOGS"
+LOGS="${LOGS:-$ROOT/bags/logs/cell}"
+mkdir -p "$LOGS" 2>/dev/null || fail "cannot create the log directory $LOGS"
 
 trap 'echo "[cell] stopping"; nnref_stop_all 10 || true; exit 130' INT TERM
 
 subscribers=3
 if [[ -n "$RECORD" ]]; then
+  # The recorder subscribes /joint_states (which the plant counts before its first step) only
+  # once it hears every other node, the compensator on another host included: a node
+  # discovered late would otherwise miss its first steps in the bag.
+  awaited=/ft_sensor/wrench,/controller/reference_trajectory,/controller/target_wrench
+  awaited+=,/controller/joint_command
+  ((DIRECT)) || awaited+=,/desired_trajectory,/compensator/correction
   nnref_start recorder "$LOGS/recorder.log" recorder --ros-args \
-    --params-file config/recorder.yaml -p "output:=$RECORD"
+    --params-file config/recorder.yaml -p "output:=$RECORD" \
+    -p "wait_for_publishers:=[$awaited]"
   subscribers=$((subscribers + 1))
 fi
 mapfile -t ctrl_args < <(nnref_node_args controller "$SCENARIO" "$ROOT")

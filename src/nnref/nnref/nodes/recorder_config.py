@@ -3,8 +3,9 @@
 import dataclasses
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.parameter import Parameter
 
-from nnref.bag.topics import DEFAULT_RECORDED_TOPICS
+from nnref.bag.topics import DEFAULT_RECORDED_TOPICS, JOINT_STATES
 from nnref.bag.writer import COMPRESSION
 
 
@@ -23,6 +24,7 @@ class RecorderConfig:
     compression: str = 'zstd'
     chunk_size: int = 256 * 1024
     flush_period: float = 1.0
+    wait_for_publishers: tuple = ()
 
     def __post_init__(self):
         """Check the values; raise RecorderConfigError with one line naming the problem."""
@@ -41,6 +43,11 @@ class RecorderConfig:
             raise RecorderConfigError('chunk_size must be at least 1024 bytes')
         if self.flush_period <= 0.0:
             raise RecorderConfigError('flush_period must be positive')
+        for topic in self.wait_for_publishers:
+            if topic not in self.topics or topic == JOINT_STATES:
+                raise RecorderConfigError(
+                    f'wait_for_publishers holds {topic!r}: only recorded topics other than '
+                    f'{JOINT_STATES} can be waited for')
 
 
 def _descriptor(description, param_type, *, integer_range=None, float_range=None):
@@ -79,7 +86,15 @@ def declare_recorder_parameters(node, defaults=None):
                                                _descriptor(
             'Seconds (wall clock) between forced chunk writes: at most this much is lost '
             'on SIGKILL.', ParameterType.PARAMETER_DOUBLE, float_range=(0.01, 3600.0))),
+        'wait_for_publishers': node.declare_parameter(
+            'wait_for_publishers',
+            list(defaults.wait_for_publishers) or Parameter.Type.STRING_ARRAY, _descriptor(
+                f'Recorded topics that must each have a matched publisher before {JOINT_STATES} '
+                'is subscribed (a lockstep plant, which counts its subscribers, then starts '
+                'only once the recorder hears every node); empty: subscribe all at once.',
+                ParameterType.PARAMETER_STRING_ARRAY)),
     }
     values = {name: parameter.value for name, parameter in values.items()}
     values['topics'] = tuple(values['topics'] or ())
+    values['wait_for_publishers'] = tuple(values['wait_for_publishers'] or ())  # unset: none
     return RecorderConfig(**values)

@@ -6,6 +6,11 @@ message, with the QoS profiles its publishers offer as rosbag2 'offered_qos_prof
 In sim-time mode (use_sim_time) the log time of a message is its leading stamp (header.stamp,
 or the clock value of /clock); messages without one, and all messages in wall-time mode, are
 logged with the node clock at reception.
+
+With ``wait_for_publishers``, /joint_states is subscribed only once every listed topic has a
+matched publisher: a lockstep plant waiting for its /joint_states subscribers then takes its
+first step only when the recorder hears every node (otherwise a publisher discovered late
+loses its first steps from the bag).
 """
 
 import importlib
@@ -25,7 +30,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from nnref.bag import definitions
 from nnref.bag.qos import QosDescription, to_yaml
-from nnref.bag.topics import INTERFACE_TYPES
+from nnref.bag.topics import INTERFACE_TYPES, JOINT_STATES
 from nnref.bag.writer import BagWriter, stamp_ns
 from nnref.nodes.launching import parse_cli
 from nnref.nodes.recorder_config import declare_recorder_parameters, RecorderConfigError
@@ -85,13 +90,18 @@ class RecorderNode(Node):
         self._types = {}
         self._subscriptions_by_topic = {}
         self._pending = []
+        waiting = self.config.wait_for_publishers
         for topic in self.config.topics:
             topic = topic if topic.startswith('/') else '/' + topic
             type_name = INTERFACE_TYPES.get(topic)
             if type_name is None:
                 self._pending.append(topic)
-            else:
+            elif not (waiting and topic == JOINT_STATES):
                 self._subscribe(topic, type_name)
+        self._ready_timer = None
+        if waiting and JOINT_STATES in self.config.topics:
+            self._ready_timer = self.create_timer(0.05, self._subscribe_when_ready,
+                                                  clock=rclpy.clock.Clock())
         self._flush_timer = self.create_timer(self.config.flush_period, self._flush,
                                               clock=rclpy.clock.Clock())
         self._discovery_timer = None
@@ -139,6 +149,15 @@ class RecorderNode(Node):
         self._subscriptions_by_topic[topic] = self.create_subscription(
             msg_type, topic, on_message, self._qos, raw=True,
             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=on_incompatible))
+
+    def _subscribe_when_ready(self):
+        subs = self._subscriptions_by_topic
+        if all(t in subs and subs[t].get_publisher_count() >= 1
+               for t in self.config.wait_for_publishers):
+            self._ready_timer.cancel()
+            self._subscribe(JOINT_STATES, INTERFACE_TYPES[JOINT_STATES])
+            self.get_logger().info(f'every awaited topic has a publisher: {JOINT_STATES} '
+                                   'subscribed')
 
     def _discover(self):
         known = dict(self.get_topic_names_and_types())
