@@ -226,3 +226,27 @@ def test_compensated_output_bounded_and_finite():
     assert np.abs(r.phi).max() > 0.0
     assert np.array_equal(r.reference[:, 2], r.desired[:, 2] + np.where(r.contact, r.phi[:, 1],
                                                                         0.0))
+
+
+def test_pause_learning_freezes_the_weights_for_that_many_steps():
+    """pause_learning(n): n steps compensate with fixed weights, then learning resumes.
+
+    The first update after the pause judges the output of a step inside the pause (a step
+    whose reference was used), never one from before it; the finite differences restart.
+    """
+    paused, straight = ReferenceCompensator(), ReferenceCompensator()
+    for k in range(4):
+        m = measurement(t=0.005 * k, force=(25.0 + k, 0.0))
+        paused.step(m, RAW, F_D)
+        straight.step(m, RAW, F_D)
+    assert paused.network.weights() == straight.network.weights()
+    paused.pause_learning(3)
+    before = paused.network.weights()
+    for k in range(4, 7):
+        paused.step(measurement(t=0.005 * k, force=(25.0 + k, 0.0)), RAW, F_D)
+        assert paused.network.weights() == before
+        assert paused.phi != (0.0, 0.0)  # it still compensates
+    paused.step(measurement(t=0.035, force=(32.0, 0.0)), RAW, F_D)
+    assert paused.network.weights() != before
+    with pytest.raises(ValueError):
+        paused.pause_learning(-1)

@@ -143,6 +143,20 @@ class ReferenceCompensator:
         self.envelope = CorrectionEnvelope(config.envelope)
         self.guard = DivergenceGuard(config.envelope)
         self.guard.remember(self.network)
+        self._paused = 0  # steps left without learning (pause_learning)
+
+    def pause_learning(self, steps):
+        """Learn nothing for the next ``steps`` steps; the network keeps compensating.
+
+        For inputs that come back after an outage: the data of the outage shows the sealed
+        controller holding its last valid reference, not following this compensator's outputs,
+        so eq. (25) would judge outputs that were never used. The finite differences of the
+        training signal restart too (the previous step is not the one before).
+        """
+        if steps < 0:
+            raise ValueError(f'steps must be >= 0: {steps}')
+        self._paused = max(self._paused, steps)
+        self._previous = None
 
     def step(self, measurement, raw, desired_force):
         """Return the rewritten reference for one control step and update the network.
@@ -170,7 +184,9 @@ class ReferenceCompensator:
         self._previous = (eps_dot, big_e_dot, force_error)
         self.training_signal = v
         guard = self.guard
-        if c.mode == 'learn' and self.network._input is not None and not guard.tripped:
+        learn = self._paused == 0
+        self._paused = max(0, self._paused - 1)
+        if c.mode == 'learn' and learn and self.network._input is not None and not guard.tripped:
             self.network.update(v)
             if guard.healthy(self.network.w1, self.network.w2):
                 guard.remember(self.network)

@@ -80,14 +80,19 @@ class NnrefNode(Node):
         return k
 
     def note_sensor_step(self, k):
-        """Report a gap between consecutive /joint_states steps (another period, lost steps)."""
+        """Report a gap between consecutive /joint_states steps (another period, lost steps).
+
+        Returns True when step k is such a gap.
+        """
         previous = getattr(self, '_sensor_step_seen', None)
-        if previous is not None and k > previous + 1:
+        gap = previous is not None and k > previous + 1
+        if gap:
             self.count('step_gaps')
             self.set_fault('step_gap', f'/joint_states jumped from step {previous} to {k}: '
                            "a different 'period' in the plant, or lost steps", level=WARN)
         if previous is None or k != previous:
             self._sensor_step_seen = k
+        return gap
 
     def wall_timer(self, period, callback):
         """Create a timer on the steady wall clock (it runs whatever sim time does)."""

@@ -39,9 +39,21 @@ class CompensatorNode(NnrefNode):
     if that is at most ``STALE_STEPS`` old. Without inputs it publishes nothing: it never
     invents a reference. The correction envelope and the divergence guard of the core
     compensator are reported in /diagnostics (counters, 'diverged' fault).
+    It never answers a step the plant has passed ('late_steps_skipped'): the plant's newest
+    step is that of the sim clock (rclpy's /clock subscription is best effort, depth 1: the
+    newest clock arrives at once, nothing is replayed) or of the newest joint state. In
+    lockstep the plant publishes step k + 1 only once the command of step k was computed, so
+    a reference for an earlier step comes too late to be used; after an outage the publishers
+    replay up to ``STEP_QOS.depth`` such steps, and the plant runs on while the controller
+    holds. Inputs coming back after an outage ('inputs_lost', or lost steps: 'resyncs') and,
+    in lockstep, every late step pause learning until ``RESYNC_STEPS`` steps were answered in
+    time: eq. (25) would judge outputs the controller never used (measured across two hosts:
+    learning from the replayed data of a hold drove the corrections to the envelope, the
+    controller rejected them and the force swung between 0 and 69 N until the end of the run).
     """
 
     STALE_STEPS = 10
+    RESYNC_STEPS = 10
 
     def __init__(self, **kwargs):
         """Build the compensator from parameters; load warm-start weights if asked."""
@@ -69,6 +81,7 @@ class CompensatorNode(NnrefNode):
         self.create_subscription(WrenchStamped, TARGET_WRENCH, self._on_target, STEP_QOS)
         self._inputs = ({}, {}, {}, {})  # joint states, wrenches, desired, targets by step
         self._cache = None
+        self._newest_sensor = -1  # the newest /joint_states step received
         self.watch_sensors(values['sensor_timeout'], 'inputs_lost', 'not publishing', WARN)
 
     def _store(self, slot, msg, value=None):
@@ -82,7 +95,13 @@ class CompensatorNode(NnrefNode):
             return
         k = self.step_of(msg.header.stamp)
         self.sensors_seen()
-        self.note_sensor_step(k)
+        gap = self.note_sensor_step(k)
+        if (gap or 'inputs_lost' in self.faults) and k > self.last_step >= 0:
+            self.compensator.pause_learning(self.RESYNC_STEPS)
+            self.count('resyncs')
+            self.get_logger().warning(
+                f'inputs back at step {k} after an outage (last step {self.last_step}): '
+                f'learning paused until {self.RESYNC_STEPS} steps are answered in time')
         self.clear_fault('inputs_lost')
         if k < self.last_step:
             self.count('time_jumps')
@@ -90,7 +109,8 @@ class CompensatorNode(NnrefNode):
                            f'to {k} (plant restarted?)', level=WARN)
             for store in self._inputs:
                 store.clear()
-            self.last_step, self._cache = -1, None
+            self.last_step, self._cache, self._newest_sensor = -1, None, k
+        self._newest_sensor = max(self._newest_sensor, k)
         self._store(0, msg)
 
     def _on_wrench(self, msg):
@@ -113,6 +133,9 @@ class CompensatorNode(NnrefNode):
             # Sensor data of one step, with the latest desired point and target.
             if k <= self.last_step or k not in stores[0] or k not in stores[1]:
                 return
+            if k < self._plant_step():
+                self.count('late_steps_skipped')  # a later step is out: use the latest data
+                return
             if not (stores[2] and stores[3]):
                 return
             js, wr = stores[0][k], stores[1][k]
@@ -133,6 +156,11 @@ class CompensatorNode(NnrefNode):
                 js, wr, raw, f_d = (s[k] for s in stores)
             except KeyError:
                 return
+            if k < self._plant_step():
+                # The plant has passed step k: its command was computed without this reference.
+                self.count('late_steps_skipped')
+                self.compensator.pause_learning(self.RESYNC_STEPS)
+                return
         m = measurement_from_msgs(self.steps.time(k), js, wr)
         comp = self.compensator
         tripped = comp.guard.tripped
@@ -152,6 +180,10 @@ class CompensatorNode(NnrefNode):
         for store in stores:
             for old in [key for key in store if key < k]:
                 del store[old]
+
+    def _plant_step(self):
+        """Return the newest step the plant is known to have published (clock, joint state)."""
+        return max(self._newest_sensor, self.steps.index(self.get_clock().now().to_msg()))
 
     def publish_diagnostics(self):
         """Publish health, faults and counters, the envelope's and guard's included."""
