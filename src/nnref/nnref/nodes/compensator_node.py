@@ -39,14 +39,15 @@ class CompensatorNode(NnrefNode):
     if that is at most ``STALE_STEPS`` old. Without inputs it publishes nothing: it never
     invents a reference. The correction envelope and the divergence guard of the core
     compensator are reported in /diagnostics (counters, 'diverged' fault).
-    It never answers a step the plant has passed ('late_steps_skipped'): the plant's newest
-    step is that of the sim clock (rclpy's /clock subscription is best effort, depth 1: the
-    newest clock arrives at once, nothing is replayed) or of the newest joint state. In
-    lockstep the plant publishes step k + 1 only once the command of step k was computed, so
-    a reference for an earlier step comes too late to be used; after an outage the publishers
-    replay up to ``STEP_QOS.depth`` such steps, and the plant runs on while the controller
-    holds. Inputs coming back after an outage ('inputs_lost', or lost steps: 'resyncs') and,
-    in lockstep, every late step pause learning until ``RESYNC_STEPS`` steps were answered in
+    It never answers a step that comes too late ('late_steps_skipped'): in lockstep one the
+    plant has passed (it publishes step k + 1 only once the command of step k was computed,
+    so a later reference is never used), in real time one more than ``STALE_STEPS`` behind.
+    The plant's newest step is that of the sim clock (rclpy's /clock subscription is best
+    effort, depth 1: the newest clock arrives at once, nothing is replayed) or of the newest
+    joint state. After an outage the publishers replay up to ``STEP_QOS.depth`` old steps,
+    and a lockstep plant runs on while the controller holds.
+    Inputs coming back after an outage ('inputs_lost', or lost steps: 'resyncs') and, in
+    lockstep, every late step pause learning until ``RESYNC_STEPS`` steps were answered in
     time: eq. (25) would judge outputs the controller never used (measured across two hosts:
     learning from the replayed data of a hold drove the corrections to the envelope, the
     controller rejected them and the force swung between 0 and 69 N until the end of the run).
@@ -82,6 +83,7 @@ class CompensatorNode(NnrefNode):
         self._inputs = ({}, {}, {}, {})  # joint states, wrenches, desired, targets by step
         self._cache = None
         self._newest_sensor = -1  # the newest /joint_states step received
+        self._skipped = -1  # the newest step skipped as too late
         self.watch_sensors(values['sensor_timeout'], 'inputs_lost', 'not publishing', WARN)
 
     def _store(self, slot, msg, value=None):
@@ -109,7 +111,7 @@ class CompensatorNode(NnrefNode):
                            f'to {k} (plant restarted?)', level=WARN)
             for store in self._inputs:
                 store.clear()
-            self.last_step, self._cache, self._newest_sensor = -1, None, k
+            self.last_step, self._cache, self._newest_sensor, self._skipped = -1, None, k, -1
         self._newest_sensor = max(self._newest_sensor, k)
         self._store(0, msg)
 
@@ -133,8 +135,7 @@ class CompensatorNode(NnrefNode):
             # Sensor data of one step, with the latest desired point and target.
             if k <= self.last_step or k not in stores[0] or k not in stores[1]:
                 return
-            if k < self._plant_step():
-                self.count('late_steps_skipped')  # a later step is out: use the latest data
+            if self._skip_late(k):
                 return
             if not (stores[2] and stores[3]):
                 return
@@ -156,10 +157,7 @@ class CompensatorNode(NnrefNode):
                 js, wr, raw, f_d = (s[k] for s in stores)
             except KeyError:
                 return
-            if k < self._plant_step():
-                # The plant has passed step k: its command was computed without this reference.
-                self.count('late_steps_skipped')
-                self.compensator.pause_learning(self.RESYNC_STEPS)
+            if self._skip_late(k):
                 return
         m = measurement_from_msgs(self.steps.time(k), js, wr)
         comp = self.compensator
@@ -181,9 +179,23 @@ class CompensatorNode(NnrefNode):
             for old in [key for key in store if key < k]:
                 del store[old]
 
-    def _plant_step(self):
-        """Return the newest step the plant is known to have published (clock, joint state)."""
-        return max(self._newest_sensor, self.steps.index(self.get_clock().now().to_msg()))
+    def _skip_late(self, k):
+        """Return True when step k comes too late to be answered (counted once per step).
+
+        Lockstep: the plant has passed step k, its command was computed without this
+        reference; learning pauses. Real time: k is more than STALE_STEPS behind the plant
+        (the controller takes the latest reference, but not one that old).
+        """
+        if k <= self._skipped:
+            return True
+        plant = max(self._newest_sensor, self.steps.index(self.get_clock().now().to_msg()))
+        if k >= plant - (0 if self.lockstep else self.STALE_STEPS):
+            return False
+        self._skipped = k
+        self.count('late_steps_skipped')
+        if self.lockstep:
+            self.compensator.pause_learning(self.RESYNC_STEPS)
+        return True
 
     def publish_diagnostics(self):
         """Publish health, faults and counters, the envelope's and guard's included."""
