@@ -32,3 +32,40 @@ def test_a_stall_does_not_count_as_waiting_for_the_reference(ros_context):
         assert expected - 2 <= checks <= expected + 2, (checks, expected)
     finally:
         node.destroy_node()
+
+
+def test_no_target_yet_waits_without_counting_misses(ros_context):
+    """Step 0 with its reference but no target (matched late): wait, count nothing, then go.
+
+    Found across two hosts: the first target was lost to a late match, the plant re-published
+    step 0 after its resend timeout; meanwhile every 2 ms check took the step's reference,
+    counted a miss and latched 'reference_lost' on a step never computed, and the run
+    deviated from the core.
+    """
+    from nnref.core.model import TwoLinkArm
+    from nnref.core.signals import ReferencePoint
+    from nnref.nodes.interface import (
+        joint_state_msg,
+        target_wrench_msg,
+        trajectory_msg,
+        wrench_msg,
+    )
+
+    node = ControllerNode(context=ros_context)
+    try:
+        sent = []
+        node._pub = type('Pub', (), {'publish': lambda self, msg: sent.append(msg)})()
+        stamp = node.steps.stamp(0)
+        node._on_joint_state(joint_state_msg(stamp, (0.2, 1.9), (0.0, 0.0), (0.0, 0.0)))
+        node._on_wrench(wrench_msg(stamp, (0.0, 0.0)))
+        x, y = TwoLinkArm(node.config.model.rigid_body).forward_kinematics((0.2, 1.9))
+        node._on_reference(trajectory_msg(stamp, ReferencePoint(x=float(x), y=float(y))))
+        for _ in range(50):
+            node._try_step(0, timed_out=True)
+        guard = node.supervisor.guard
+        assert sent == [] and node.last_step == -1
+        assert guard.held == 0 and not guard.lost and guard.has(0)
+        node._on_target(target_wrench_msg(stamp, 20.0))
+        assert len(sent) == 1 and node.last_step == 0 and guard.held == 0
+    finally:
+        node.destroy_node()

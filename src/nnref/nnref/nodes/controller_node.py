@@ -145,6 +145,10 @@ class ControllerNode(NnrefNode):
                 self._waiting_since = (k, 0.0, self.wall_now())  # step, waited, last check
             if not timed_out or not self.supervisor.ready():
                 return
+            if target is None and self.supervisor.last_target is None:
+                # No target was ever seen (a publisher matched late at start-up): nothing can
+                # be computed, and every check would count a miss of the reference taken.
+                return
         self._compute(k, js, wr, target)
 
     def _compute(self, k, js, wr, target):
