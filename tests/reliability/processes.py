@@ -45,13 +45,17 @@ class Processes:
         self.procs = {}
         self._n = 0
 
-    def start(self, key, args):
-        """Start ``args`` as ``key`` (stdin closed, stdout+stderr to a log file)."""
+    def start(self, key, args, env=None):
+        """Start ``args`` as ``key`` (stdin closed, stdout+stderr to a log file).
+
+        env: the environment (default os.environ); the ROS domain is always this object's.
+        """
         self._n += 1
         log = os.path.join(self.directory, f'{self._n:02d}_{key}.log')
         with open(log, 'w') as out:
-            proc = subprocess.Popen(args, env=dict(os.environ, PYTHONUNBUFFERED='1',
-                                             ROS_DOMAIN_ID=str(self.domain_id)),
+            proc = subprocess.Popen(args, env=dict(os.environ if env is None else env,
+                                                   PYTHONUNBUFFERED='1',
+                                                   ROS_DOMAIN_ID=str(self.domain_id)),
                                     stdin=subprocess.DEVNULL, stdout=out,
                                     stderr=subprocess.STDOUT, start_new_session=True)
         proc.log = log
@@ -65,14 +69,28 @@ class Processes:
 
     def wait_for(self, key, text, timeout, also_alive=()):
         """Wait until ``text`` appears in the log of ``key``; fail after ``timeout`` s."""
+        return self.wait_for_file(self.procs[key].log, text, timeout, also_alive)
+
+    def wait_for_file(self, path, text, timeout, also_alive=()):
+        """Wait until ``text`` appears in the file ``path`` (a node's log, say).
+
+        Fails after ``timeout`` s, or when a process of ``also_alive`` exits first.
+        """
         deadline = time.monotonic() + timeout
-        while text not in self.log(key):
+
+        def read():
+            try:
+                with open(path) as f:
+                    return f.read()
+            except FileNotFoundError:
+                return ''
+        while text not in read():
             for other in also_alive:
                 if self.procs[other].poll() is not None:
                     raise AssertionError(f'{other} died: {self.log(other)[-2000:]}')
             if time.monotonic() > deadline:
-                raise AssertionError(f'{key}: no {text!r} within {timeout} s:\n'
-                                     f'{self.log(key)[-3000:]}')
+                raise AssertionError(f'{path}: no {text!r} within {timeout} s:\n'
+                                     f'{read()[-3000:]}')
             time.sleep(0.02)
         return time.monotonic()
 

@@ -5,42 +5,17 @@ import signal
 import time
 
 import numpy as np
-from processes import node_args, Processes, recorder_args, REMAP_TRAJECTORY
+from outage import (
+    check_compensator_outage,
+    FORCE_LIMIT,
+    step_of,
+    STEPS,
+    TORQUE_LIMIT,
+)
+from processes import node_args, recorder_args, REMAP_TRAJECTORY
 import pytest
 
 from nnref.analysis.reader import read_bag
-from nnref.core.controller import ControllerConfig
-from nnref.core.protective_stop import ProtectiveStopConfig
-from nnref.core.reference_guard import ReferenceGuardConfig
-from nnref.nodes.interface import StepClock
-
-STEPS = StepClock(0.005)
-N_MISSED = ReferenceGuardConfig().max_missed_steps
-FORCE_LIMIT = ProtectiveStopConfig().force_limit
-TORQUE_LIMIT = ControllerConfig().torque_limit
-
-
-def _k(msg):
-    return STEPS.index(msg.header.stamp)
-
-
-def _statuses(bag, name):
-    """Return [(step, status)] of node ``name`` in the bag's /diagnostics."""
-    return [(_k(m), s) for _, m in bag.messages.get('/diagnostics', [])
-            for s in m.status if s.name == name]
-
-
-def _counters(status):
-    return {kv.key: kv.value for kv in status.values}
-
-
-@pytest.fixture
-def procs(tmp_path):
-    p = Processes(str(tmp_path))
-    try:
-        yield p
-    finally:
-        p.close()
 
 
 @pytest.mark.timeout(90)
@@ -71,48 +46,7 @@ def test_sigkill_compensator_then_restart(procs, tmp_path):
     for key in ('controller', 'trajectory', 'compensator2', 'recorder'):
         assert procs.stop(key, signal.SIGINT) == 0, procs.log(key)
         assert 'Traceback' not in procs.log(key)
-    bag = read_bag(bag_path)
-    assert not bag.truncated
-    n = 1000
-    commands = bag.messages['/controller/joint_command']
-    # Every step commanded and recorded, through the fault (DDS discovery under load may
-    # let the recorder match the controller a few steps after the plant started).
-    steps = sorted({_k(m) for _, m in commands})
-    assert steps[0] < 50 and steps == list(range(steps[0], n))
-    tau = np.array([m.effort for _, m in commands])
-    assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= TORQUE_LIMIT)
-    force = {_k(m): m.wrench.force.x for _, m in bag.messages['/ft_sensor/wrench']}
-    assert sorted(force)[-1] == n - 1 and max(force.values()) < FORCE_LIMIT
-    phi_steps = sorted({_k(m) for _, m in bag.messages['/compensator/correction']})
-    gap = [k for a, b in zip(phi_steps, phi_steps[1:]) for k in range(a + 1, b)]
-    assert phi_steps[0] < 50 and phi_steps[-1] == n - 1 and len(gap) > N_MISSED
-    last_before = gap[0] - 1
-    final = _counters(_statuses(bag, 'controller')[-1][1])
-    assert int(final['reference_lost_events']) == 1
-    # The controller's own count of held steps is the outage (the recorder may match the
-    # restarted compensator's publisher later than the controller does; the first fresh
-    # references may still be rejected as too far from the held tool: 'offset').
-    held = int(final['references_held'])
-    assert held > N_MISSED
-    first_after = last_before + held + 1
-    # Still pressing on the wall, without a spike, while nobody compensates.
-    during = [force[k] for k in range(last_before + 1, first_after)]
-    assert min(during) > 5.0 and max(during) < FORCE_LIMIT
-    # The fault is in the bag, stamped with the step it latched: N misses after the last one.
-    lost = [(k, s) for k, s in _statuses(bag, 'controller') if 'reference_lost' in s.message]
-    assert lost and lost[0][0] - last_before <= N_MISSED
-    assert lost[0][1].level == 2  # ERROR
-    # Restarted: compensation resumes (phi moves again) and the fault is cleared.
-    phi_after = [m.vector for _, m in bag.messages['/compensator/correction']
-                 if _k(m) > first_after + 10]
-    assert any(abs(v.x) > 1e-4 or abs(v.y) > 1e-4 for v in phi_after)
-    assert 'reference_lost' not in _statuses(bag, 'controller')[-1][1].message
-    print(f'compensator dead for {held} steps (k = {last_before + 1}..{first_after - 1}), '
-          f'reference_lost '
-          f'at k = {lost[0][0]} ({lost[0][0] - last_before} steps after the last reference), '
-          f'force during the outage {min(during):.1f}..{max(during):.1f} N, '
-          f'max force {max(force.values()):.1f} N, {len(commands)} commands, '
-          f'{sum(len(v) for v in bag.messages.values())} messages in the bag')
+    print(check_compensator_outage(read_bag(bag_path), 1000, max_first_step=49))
 
 
 @pytest.mark.timeout(90)
@@ -178,10 +112,10 @@ class _Hostile:
         # The test's own monitor must not lose anything while it floods: a deep queue.
         deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
         self.command_sub = self.node.create_subscription(
-            JointState, JOINT_COMMAND, lambda m: self.tau.__setitem__(_k(m), tuple(m.effort)),
+            JointState, JOINT_COMMAND, lambda m: self.tau.__setitem__(step_of(m), tuple(m.effort)),
             deep)
         self.node.create_subscription(
-            WrenchStamped, WRENCH, lambda m: self.force.__setitem__(_k(m), m.wrench.force.x),
+            WrenchStamped, WRENCH, lambda m: self.force.__setitem__(step_of(m), m.wrench.force.x),
             deep)
         self.done = set()
         self.diagnostics = {}
@@ -206,7 +140,7 @@ class _Hostile:
         from nnref.core.signals import ReferencePoint
         from nnref.nodes.interface import trajectory_msg
 
-        k = _k(msg)
+        k = step_of(msg)
         if k in self.done or k < 1:
             return  # from step 1 on: the controller has a last valid reference to judge jumps
         self.done.add(k)
