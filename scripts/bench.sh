@@ -8,7 +8,9 @@
 # in-process lockstep graph (SingleThreadedExecutor, EventsExecutor; with and without the probe),
 # multi-process lockstep graph (separate `ros2 run` processes, without and with the recorder),
 # the machine's own timing floor (a bare 200 Hz loop), real-time mode at 200 Hz with the recorder
-# and a timing probe, recorder throughput (bursts from a test publisher), peak RSS of each node
+# and a timing probe, the same across two hosts (the cell on host A, the compensator on host B:
+# network namespaces and a veth pair, needs root; lockstep and real time, the reference latency
+# at the controller), recorder throughput (bursts from a test publisher), peak RSS of each node
 # process. --duration: sim seconds of the lockstep runs (default 5); --rt-duration: wall seconds
 # of the real-time run and of the floor loop (default 30); --rt-sched: fifo (default, where
 # permitted) moves plant, controller, compensator and trajectory to SCHED_FIFO once the graph is
@@ -28,7 +30,7 @@ OUTPUT=''
 RT_SCHED=fifo
 
 usage() {
-  sed -n '2,14p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
+  sed -n '2,19p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
 }
 
 fail() {
@@ -198,8 +200,23 @@ wait_plant "$((60 + ${RT_DURATION%.*} * 2))" realtime || fail 'real-time run fai
 STEAL1="$(python -m nnref.bench.machine steal)"
 stop_graph realtime || fail 'real-time run did not stop cleanly'
 python -m nnref.bench.process_bench realtime --probe "$OUT/probe.txt" \
-  --bag "$OUT/realtime.mcap" --sched "$SCHED_LABEL" \
+  --bag "$OUT/realtime.mcap" --controller-log "$OUT/logs/realtime/controller.log" \
+  --sched "$SCHED_LABEL" \
   --steal "$(awk "BEGIN{print $STEAL1 - $STEAL0}")" --output "$OUT/rt.json" >/dev/null
+
+echo "[bench] two hosts: the cell on host A, the compensator on host B (lockstep" \
+  "${DURATION} s sim, real time ${RT_DURATION} s)"
+TWOHOST_FIFO=()
+if [[ "$RT_SCHED" == fifo ]]; then
+  TWOHOST_FIFO=(--fifo "${NNREF_FIFO_GRAPH[@]}")
+fi
+python -m nnref.bench.twohost --duration "$DURATION" --rt-duration "$RT_DURATION" \
+  --domain "$ROS_DOMAIN_ID" "${TWOHOST_FIFO[@]}" --logs "$OUT/logs/twohost" \
+  --output "$OUT/twohost.json" >"$OUT/logs/twohost.txt" 2>&1 \
+  || { tail -n 20 "$OUT/logs/twohost.txt" >&2; fail 'two-host run failed'; }
+TWOHOST_SKIPPED="$(python -c 'import json, sys; print(json.load(open(sys.argv[1])).get("skipped", ""))' \
+  "$OUT/twohost.json")"
+[[ -z "$TWOHOST_SKIPPED" ]] || echo "[bench] two hosts: not run: $TWOHOST_SKIPPED" >&2
 
 echo "[bench] recorder throughput: bursts at ${RATES[*]} msg/s, ${BURST_SECONDS} s each"
 mkdir -p "$OUT/logs/recorder"

@@ -29,14 +29,17 @@ def test_bad_options_give_one_line_and_exit_2(args, expected):
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(240)
+@pytest.mark.timeout(420)
 def test_quick_bench_writes_every_stage_and_the_bench_line(tmp_path):
-    """--quick runs every stage, stops every process it started and ends with a BENCH line."""
+    """--quick runs every stage, stops every process it started and ends with a BENCH line.
+
+    The two-host stage runs where network namespaces can be made (root), else says why.
+    """
     out = tmp_path / 'bench'
     env = dict(os.environ, NNREF_BENCH_DOMAIN=str(150 + os.getpid() % 50))
     result = subprocess.run(['bash', str(BENCH), '--quick', '--output', str(out)], cwd=ROOT,
                             stdin=subprocess.DEVNULL, capture_output=True, text=True,
-                            timeout=220, env=env)
+                            timeout=400, env=env)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     last = result.stdout.strip().splitlines()[-1]
     assert report.BENCH_LINE.match(last), last
@@ -53,6 +56,18 @@ def test_quick_bench_writes_every_stage_and_the_bench_line(tmp_path):
     graph = json.loads((out / 'graph.json').read_text())
     keys = {'single_us', 'single_probe_us', 'events_us', 'events_probe_us', 'floor_us'}
     assert keys <= set(graph)
+    two = json.loads((out / 'twohost.json').read_text())
+    table = (out / 'report.md').read_text()
+    if 'skipped' in two:
+        assert two['skipped'] and f'not run: {two["skipped"]}' in table
+    else:
+        for mode in ('lockstep', 'realtime'):
+            run = two[mode]
+            assert run['a_to_b_bytes'] > 0 and run['b_to_a_bytes'] > 0, mode
+            assert run['reference_latency_samples'] > 0 and not run['bag_truncated'], mode
+            assert 0.0 < run['reference_latency_p50_ms'] <= run['reference_latency_p99_ms']
+        assert two['lockstep']['max_tau_difference'] <= 1e-9
+        assert 'two hosts, real time: reference latency' in table
     memory = (out / 'memory.txt').read_text()
     for phase in ('lockstep', 'lockstep-recorded', 'realtime', 'recorder'):
         assert f'{phase} plant' in memory or f'{phase} recorder' in memory, phase

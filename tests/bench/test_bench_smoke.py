@@ -4,6 +4,7 @@ import json
 import os
 
 import numpy as np
+import pytest
 
 from nnref.bench import core_bench, machine, messaging_floor, process_bench, report
 from nnref.core.network import NetworkConfig, NeuralNetwork
@@ -83,3 +84,49 @@ def test_machine_floor_statistics(tmp_path):
     stat.write_text('cpu  1 2 3 4 5 6 7 300 0 0\ncpu0 1 2 3 4 5 6 7 150 0 0\n')
     assert machine.steal_seconds(str(stat)) == 300 / os.sysconf('SC_CLK_TCK')
     assert len(machine.run_floor(0.02, 200.0)) == 4
+
+
+def test_two_host_figures_in_the_report(tmp_path, capsys):
+    """The logged reference timing is parsed; the report shows the two hosts, or why not."""
+    line = ('[INFO] [100.0] [controller]: reference timing: reference_latency_p50_ms=1.250 '
+            'reference_latency_p99_ms=3.500 reference_latency_max_ms=9.000 '
+            'reference_latency_samples=600.000')
+    assert process_bench.reference_timing_logged(['other line', line]) == {
+        'reference_latency_p50_ms': 1.25, 'reference_latency_p99_ms': 3.5,
+        'reference_latency_max_ms': 9.0, 'reference_latency_samples': 600.0}
+    (tmp_path / 'twohost.json').write_text(json.dumps({'skipped': 'needs root'}))
+    assert report.main([str(tmp_path)]) == 0
+    assert 'not run: needs root' in capsys.readouterr().out
+    run = {'steps': 600, 'a_to_b_bytes': 900, 'b_to_a_bytes': 600, 'a_to_b_bytes_per_step': 1.5,
+           'b_to_a_bytes_per_step': 1.0, 'reference_latency_p50_ms': 1.25,
+           'reference_latency_p99_ms': 3.5, 'reference_latency_max_ms': 9.0,
+           'reference_latency_samples': 600.0}
+    rt = dict(run, sched='SCHED_OTHER', missed_commands=2, late_cycles=3, protective_stop=0,
+              bag_joint_states=600)
+    ls = dict(run, rtf=2.5, max_tau_difference=0.0)
+    (tmp_path / 'twohost.json').write_text(json.dumps({'lockstep': ls, 'realtime': rt}))
+    assert report.main([str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert '2.50x (600 steps); 0.0e+00 N m' in out
+    assert 'two hosts, real time: reference latency at the controller' in out
+    assert '1.25 / 3.50 / 9.00 (600 references)' in out
+
+
+def test_two_host_environment_and_command():
+    """Each host's ROS environment and the wrapper every process of a host runs under."""
+    from nnref.bench.hosts import TwoHosts
+
+    hosts = TwoHosts()  # names only: nothing is created before up()
+    assert hosts.a.namespace != hosts.b.namespace and hosts.a.peer == hosts.b.address
+    subnet = hosts.a.environment(42, 'subnet', base={'ROS_STATIC_PEERS': 'x', 'KEEP': '1'})
+    assert subnet['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SUBNET' and 'ROS_STATIC_PEERS' not in subnet
+    assert subnet['FASTDDS_BUILTIN_TRANSPORTS'] == 'UDPv4' and subnet['ROS_DOMAIN_ID'] == '42'
+    assert subnet['KEEP'] == '1'
+    static = hosts.b.ros_environment(42, 'static')
+    assert static['ROS_STATIC_PEERS'] == hosts.a.address
+    assert static['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    command = hosts.a.command(['echo', 'hi'])
+    assert command[:4] == ['ip', 'netns', 'exec', hosts.a.namespace]
+    assert '/dev/shm' in ' '.join(command) and command[-2:] == ['echo', 'hi']
+    with pytest.raises(ValueError):
+        hosts.a.ros_environment(42, 'multicast')

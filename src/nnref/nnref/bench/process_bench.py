@@ -4,9 +4,10 @@ Sub-commands (each writes one JSON file for ``nnref.bench.report``):
 
 - ``span PLANT_LOG --output multiproc.json``: steps and wall time between the plant's
   'starting:' and 'finished N steps' log lines (rcutils stamps them with the system clock);
-- ``realtime --probe FILE --bag BAG --output rt.json``: receive-interval statistics of the
-  timing probe and the plant's own counters (late_cycles, missed_commands) from its last
-  /diagnostics in the bag;
+- ``realtime --probe FILE --bag BAG [--controller-log LOG] --output rt.json``:
+  receive-interval statistics of the timing probe, the plant's own counters (late_cycles,
+  missed_commands) from its last /diagnostics in the bag, and the controller's reference
+  timing as it logged it at shutdown (else from its last /diagnostics);
 - ``recorder --sent sent.json --bag BAG --output recorder.json``: messages sent and recorded
   per burst of ``nnref.bench.burst``.
 """
@@ -71,6 +72,25 @@ def last_counters(bag, node='plant'):
     return {k: int(v) if v.lstrip('-').isdigit() else v for k, v in values.items()}
 
 
+TIMING_KEYS = tuple(f'reference_{what}_{q}' for what in ('latency', 'age')
+                    for q in ('p50_ms', 'p99_ms', 'max_ms', 'samples'))
+
+
+def reference_timing(counters):
+    """Return the controller's reference latency and age figures (floats) of its counters."""
+    return {key: float(counters[key]) for key in TIMING_KEYS if key in counters}
+
+
+def reference_timing_logged(lines):
+    """Return the reference timing the controller logs at shutdown (the last such line)."""
+    found = {}
+    for line in lines:
+        if '[controller]: reference timing: ' in line:
+            pairs = line.split('reference timing: ', 1)[1].split()
+            found = reference_timing(dict(p.split('=', 1) for p in pairs if '=' in p))
+    return found
+
+
 def burst_counts(bag, topic):
     """Return {burst number: messages recorded} from the stamps of ``topic`` in a Bag."""
     counts = {}
@@ -101,6 +121,7 @@ def main(args=None):
     rt.add_argument('--sched', default='SCHED_OTHER', help='scheduling of the graph, a label')
     rt.add_argument('--steal', type=float, default=float('nan'),
                     help='CPU steal time during the run [s]')
+    rt.add_argument('--controller-log', help="the controller's log (its final timing)")
     rt.add_argument('--output', required=True)
     rec = sub.add_parser('recorder')
     rec.add_argument('--sent', required=True)
@@ -134,6 +155,10 @@ def main(args=None):
         for q in ('p50', 'p99', 'max'):  # the plant's own tick timing (its last /diagnostics)
             value = counters.get(f'period_error_{q}_ms')
             data[f'plant_period_error_{q}_ms'] = float(value) if value is not None else None
+        data.update(reference_timing(last_counters(bag, 'controller')))
+        if ns.controller_log:
+            with open(ns.controller_log, encoding='utf-8', errors='replace') as f:
+                data.update(reference_timing_logged(f))
         data['bag_joint_states'] = len(bag.messages.get('/joint_states', []))
         data['bag_joint_commands'] = len(bag.messages.get('/controller/joint_command', []))
         _write(ns.output, data)

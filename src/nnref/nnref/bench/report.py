@@ -1,7 +1,8 @@
 """The table of scripts/bench.sh, from the JSON files of one run, and its BENCH line.
 
 ``python -m nnref.bench.report DIR`` reads DIR/core.json, graph.json, multiproc.json,
-multiproc_recorded.json, floor.json, rt.json, recorder.json and memory.txt (whichever exist; a
+multiproc_recorded.json, floor.json, rt.json, twohost.json, recorder.json and memory.txt
+(whichever exist; a
 missing figure reads n/a in the table and nan or -1 in the BENCH line) and prints a markdown
 table against the targets of issue 8, then
 
@@ -188,8 +189,10 @@ def figures(directory):
         if 'bag_joint_commands' in rt:
             rows.append(('real-time: recorded /joint_states, /controller/joint_command',
                          f'{rt["bag_joint_states"]}, {rt["bag_joint_commands"]}', '', ''))
+        rows += _timing_rows('real-time, one host', rt)
     else:
         rows.append(('real-time 200 Hz', 'n/a', '', ''))
+    rows += _twohost_rows(load(directory, 'twohost.json'))
     if rec:
         detail = ', '.join(f'{b["achieved_rate"]:.0f}/s: {b["lost"]} lost'
                            for b in rec['bursts'])
@@ -198,6 +201,44 @@ def figures(directory):
     for phase, name, kb in load_memory(directory):
         rows.append((f'peak RSS (VmHWM), {name} [{phase}]', f'{kb / 1024:.1f} MiB', '', ''))
     return bench, rows
+
+
+def _timing_rows(what, data):
+    """Return the rows of the controller's reference latency and age (ReferenceTiming)."""
+    rows = []
+    for key, name in (('latency', 'reference latency at the controller (after the sensor data '
+                                  'of its step)'),
+                      ('age', 'reference age at its first use')):
+        if f'reference_{key}_p99_ms' in data:
+            rows.append((f'{what}: {name}, p50 / p99 / max, ms',
+                         f'{data[f"reference_{key}_p50_ms"]:.2f} / '
+                         f'{data[f"reference_{key}_p99_ms"]:.2f} / '
+                         f'{data[f"reference_{key}_max_ms"]:.2f} '
+                         f'({data[f"reference_{key}_samples"]:.0f} references)', '', ''))
+    return rows
+
+
+def _twohost_rows(two):
+    """Return the rows of the two-host stage (nnref.bench.twohost), or why it did not run."""
+    label = 'two hosts (cell on host A, compensator on host B; netns + veth, UDPv4)'
+    if two is None:
+        return [(label, 'n/a', '', '')]
+    if 'skipped' in two:
+        return [(label, f'not run: {two["skipped"]}', '', '')]
+    ls, rt = two['lockstep'], two['realtime']
+    rows = [(f'{label}, lockstep: x real time; max abs(tau - core)',
+             f'{ls["rtf"]:.2f}x ({ls["steps"]} steps); {ls["max_tau_difference"]:.1e} N m',
+             '', '')]
+    for what, data in (('lockstep', ls), ('real time', rt)):
+        rows.append((f'two hosts, {what}: bytes per step crossing the link A -> B / B -> A',
+                     f'{data["a_to_b_bytes_per_step"]:.0f} / {data["b_to_a_bytes_per_step"]:.0f} '
+                     f'({data["a_to_b_bytes"] + data["b_to_a_bytes"]} bytes in all)', '', ''))
+        rows += _timing_rows(f'two hosts, {what}', data)
+    rows.append(('two hosts, real time: missed commands / late cycles; scheduling; protective '
+                 'stop; cycles in the bag', f'{rt["missed_commands"]} / {rt["late_cycles"]} of '
+                 f'{rt["steps"]}; {rt["sched"]}; {"yes" if rt["protective_stop"] else "no"}; '
+                 f'{rt["bag_joint_states"]}', '', ''))
+    return rows
 
 
 def _rt_p99(rt):

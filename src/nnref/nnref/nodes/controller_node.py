@@ -224,6 +224,11 @@ class ControllerNode(NnrefNode):
             self.measurements.update(self._timing.measurements())
         super().publish_diagnostics()
 
+    def shutdown(self):
+        """Log the reference timing of the whole run (a recorder may be gone by now)."""
+        figures = ' '.join(f'{k}={v:.3f}' for k, v in self._timing.measurements().items())
+        self.get_logger().info(f'reference timing: {figures}')
+
     def _sync_counters(self):
         sup = getattr(self, 'supervisor', None)
         if sup is not None:
