@@ -4,6 +4,13 @@
 # Recordings land in ./bags on the host. Node parameters: see README '## Topic interface'.
 # The plant stops after its 'duration' (5 s of sim time); Ctrl-C then stops the other services
 # (SIGTERM: the recorder finalizes bags/compose.mcap).
+#
+# The environment is the one tests/reliability/test_two_hosts.py proves across two hosts
+# (README: 'Running the compensator on another machine'): one domain, multicast discovery on the
+# subnet, Fast DDS on UDPv4. To run the compensator on another machine, start only the
+# `compensator` service there (same image, same environment, a network that carries multicast,
+# e.g. `network_mode: host`), or replace the discovery by
+# ROS_AUTOMATIC_DISCOVERY_RANGE: LOCALHOST plus ROS_STATIC_PEERS: <the other machine's address>.
 x-nnref: &nnref
   image: nnref:latest
   build:
@@ -36,10 +43,15 @@ services:
     <<: *nnref
     command: [ros2, run, nnref, compensator, --ros-args, --params-file,
               config/compensator.yaml, --params-file, config/scenarios/compensated.yaml]
+  # The recorder subscribes /joint_states (which the plant counts) only once it hears every
+  # other node, as scripts/cell.sh runs it: nothing discovered late is missing from the bag.
   recorder:
     <<: *nnref
     command: [ros2, run, nnref, recorder, --ros-args, --params-file, config/recorder.yaml,
-              -p, output:=bags/compose.mcap, -p, overwrite:=true]
+              -p, output:=bags/compose.mcap, -p, overwrite:=true,
+              -p, 'wait_for_publishers:=[/ft_sensor/wrench, /desired_trajectory,
+              /controller/reference_trajectory, /controller/target_wrench,
+              /controller/joint_command, /compensator/correction]']
     volumes:
       - ../bags:/nnref/bags
 

@@ -88,3 +88,17 @@ def test_compose_runs_each_node_as_a_service():
         assert name in executables
         assert service['build']['dockerfile'] == 'docker/Dockerfile'
         assert service['environment']['ROS_DOMAIN_ID']
+
+
+def test_compose_environment_is_the_one_the_two_host_test_proves():
+    """docker/compose.yaml gives every service the environment the two-host test runs with."""
+    from nnref.bench.hosts import Host
+
+    compose = yaml.safe_load((ROOT / 'docker' / 'compose.yaml').read_text())
+    for name, service in compose['services'].items():
+        env = service['environment']
+        tested = Host('A', 'ns', '10.0.0.1', '10.0.0.2').ros_environment(
+            int(env['ROS_DOMAIN_ID']), 'subnet')
+        assert {k: str(v) for k, v in env.items()} == tested, name
+    recorder = compose['services']['recorder']['command']
+    assert any(arg.startswith('wait_for_publishers:=') for arg in recorder)

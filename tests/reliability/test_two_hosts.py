@@ -187,10 +187,14 @@ def test_compensated_lockstep_across_hosts_equals_the_core(procs, hosts, tmp_pat
 
 @pytest.mark.timeout(300)
 def test_sigkill_compensator_on_host_b_then_restart(procs, hosts, tmp_path):
-    """SIGKILL of host B's compensator mid-run: the one-host fault behaviour, nothing lost."""
+    """SIGKILL of host B's compensator mid-run: the one-host fault behaviour, nothing lost.
+
+    10 s of sim time: the plant runs on at one step per 'lost' reference timeout (0.02 s)
+    while scripts/compensator.sh starts again (set-up check, imports: 10-20 s when loaded).
+    """
     cell = Cell(procs, hosts, tmp_path)
     cell.start_compensator()
-    cell.start_cell(5.0)
+    cell.start_cell(10.0)
     cell.wait_node('plant', 'sim time 1.00 s', 150, also_alive=('compensator',))
     procs.signal('compensator', signal.SIGKILL)
     procs.wait('compensator', 10)
@@ -199,7 +203,7 @@ def test_sigkill_compensator_on_host_b_then_restart(procs, hosts, tmp_path):
     cell.start_compensator('compensator2')
     cell.wait_node('controller', 'reference_lost cleared', 90, also_alive=('compensator2',))
     bag = cell.finish('compensator2')
-    print(check_compensator_outage(bag, 1000, max_first_step=0))
+    print(check_compensator_outage(bag, 2000, max_first_step=0))
 
 
 @pytest.mark.timeout(360)
