@@ -1,5 +1,6 @@
 """The compensator node after an outage: it skips the steps the plant has passed, and waits."""
 
+import pytest
 from rclpy.time import Time
 
 from nnref.core.signals import ReferencePoint
@@ -39,55 +40,54 @@ def _set_clock(node, k):
                                                 clock_type=node.get_clock().clock_type))
 
 
-def test_lockstep_replayed_steps_are_skipped_and_learning_waits(ros_context):
+@pytest.fixture
+def node(ros_context):
+    """Yield a lockstep compensator whose publishers only note the steps answered."""
+    made = CompensatorNode(context=ros_context)
+    made._ref_pub, made._phi_pub = _Recorder(), _Recorder()
+    try:
+        yield made
+    finally:
+        made.destroy_node()
+
+
+def test_lockstep_replayed_steps_are_skipped_and_learning_waits(node):
     """Steps older than the sim clock are not answered; learning resumes RESYNC_STEPS later."""
-    node = CompensatorNode(context=ros_context)
-    try:
-        refs = _Recorder()
-        node._ref_pub = refs
-        node._phi_pub = _Recorder()
-        for k in range(5):  # a normal start: the clock follows the steps
-            _set_clock(node, k)
-            _feed(node, k)
-        assert refs.published == list(range(5))
-        # The link comes back: the plant is at step 60 (its clock, best effort, arrives at
-        # once) while the publishers replay steps 40..59 (reliable, in order).
-        _set_clock(node, 60)
-        for k in range(40, 60):
-            _feed(node, k)
-        assert refs.published == list(range(5)), 'answered a step the plant had passed'
-        assert node.counters['late_steps_skipped'] == 20
-        assert node.counters['resyncs'] == 1  # /joint_states jumped from 4 to 40
-        # Current again: answered, but no learning for RESYNC_STEPS steps.
-        before = node.compensator.network.weights()
-        for k in range(60, 60 + node.RESYNC_STEPS):
-            _set_clock(node, k)
-            _feed(node, k)
-            assert node.compensator.network.weights() == before, k
-        assert refs.published[5:] == list(range(60, 60 + node.RESYNC_STEPS))
-        _set_clock(node, 70)
-        _feed(node, 70)
-        assert node.compensator.network.weights() != before
-        assert node.counters['late_steps_skipped'] == 20
-    finally:
-        node.destroy_node()
+    refs = node._ref_pub
+    for k in range(5):  # a normal start: the clock follows the steps
+        _set_clock(node, k)
+        _feed(node, k)
+    assert refs.published == list(range(5))
+    # The link comes back: the plant is at step 60 (its clock, best effort, arrives at
+    # once) while the publishers replay steps 40..59 (reliable, in order).
+    _set_clock(node, 60)
+    for k in range(40, 60):
+        _feed(node, k)
+    assert refs.published == list(range(5)), 'answered a step the plant had passed'
+    assert node.counters['late_steps_skipped'] == 20
+    assert node.counters['resyncs'] == 1  # /joint_states jumped from 4 to 40
+    # Current again: answered, but no learning for RESYNC_STEPS steps.
+    before = node.compensator.network.weights()
+    for k in range(60, 60 + node.RESYNC_STEPS):
+        _set_clock(node, k)
+        _feed(node, k)
+        assert node.compensator.network.weights() == before, k
+    assert refs.published[5:] == list(range(60, 60 + node.RESYNC_STEPS))
+    _set_clock(node, 70)
+    _feed(node, 70)
+    assert node.compensator.network.weights() != before
+    assert node.counters['late_steps_skipped'] == 20
 
 
-def test_a_normal_lockstep_run_never_skips(ros_context):
+def test_a_normal_lockstep_run_never_skips(node):
     """With the clock at the step being answered, every step is answered and learned from."""
-    node = CompensatorNode(context=ros_context)
-    try:
-        refs = _Recorder()
-        node._ref_pub = refs
-        node._phi_pub = _Recorder()
-        weights = [node.compensator.network.weights()]
-        for k in range(30):
-            _set_clock(node, k)
-            _feed(node, k)
-            weights.append(node.compensator.network.weights())
-        assert refs.published == list(range(30))
-        assert 'late_steps_skipped' not in node.counters and 'resyncs' not in node.counters
-        assert all(a != b for a, b in zip(weights[2:], weights[3:]))  # learned every step
-    finally:
-        node.destroy_node()
+    refs = node._ref_pub
+    weights = [node.compensator.network.weights()]
+    for k in range(30):
+        _set_clock(node, k)
+        _feed(node, k)
+        weights.append(node.compensator.network.weights())
+    assert refs.published == list(range(30))
+    assert 'late_steps_skipped' not in node.counters and 'resyncs' not in node.counters
+    assert all(a != b for a, b in zip(weights[2:], weights[3:]))  # learned every step
 

@@ -38,6 +38,13 @@ def recorded_steps(bag, topic):
     return sorted({step_of(m) for _, m in bag.messages.get(topic, [])})
 
 
+def check_resumed(bag, after):
+    """Assert that compensation resumed after step ``after`` and 'reference_lost' cleared."""
+    phi = [m.vector for _, m in bag.messages['/compensator/correction'] if step_of(m) > after]
+    assert any(abs(v.x) > 1e-4 or abs(v.y) > 1e-4 for v in phi)
+    assert 'reference_lost' not in statuses(bag, 'controller')[-1][1].message
+
+
 def check_compensator_outage(bag, n, max_first_step):
     """Assert what a run of n steps with the compensator gone for a while recorded.
 
@@ -76,10 +83,7 @@ def check_compensator_outage(bag, n, max_first_step):
     assert lost and lost[0][0] - last_before <= N_MISSED
     assert lost[0][1].level == 2  # ERROR
     # Restarted: compensation resumes (phi moves again) and the fault is cleared.
-    phi_after = [m.vector for _, m in bag.messages['/compensator/correction']
-                 if step_of(m) > first_after + 10]
-    assert any(abs(v.x) > 1e-4 or abs(v.y) > 1e-4 for v in phi_after)
-    assert 'reference_lost' not in statuses(bag, 'controller')[-1][1].message
+    check_resumed(bag, first_after + 10)
     return (f'compensator away for {held} steps (k = {last_before + 1}..{first_after - 1}), '
             f'reference_lost at k = {lost[0][0]} ({lost[0][0] - last_before} steps after the '
             f'last reference), force during the outage {min(during):.1f}..{max(during):.1f} N, '

@@ -18,6 +18,7 @@ from mcap.reader import make_reader
 import numpy as np
 from outage import (
     check_compensator_outage,
+    check_resumed,
     counters,
     FORCE_LIMIT,
     recorded_steps,
@@ -113,21 +114,6 @@ def payload_bytes(path, topics):
                    in make_reader(f).iter_messages(topics=list(topics)))
 
 
-def processes_on(host):
-    """Return the nnref node executables running on a host (its network namespace)."""
-    names = set()
-    for pid in host.pids():
-        try:
-            with open(f'/proc/{pid}/cmdline', 'rb') as f:
-                args = f.read().split(b'\0')
-        except OSError:
-            continue
-        for arg in args:
-            if b'/lib/nnref/' in arg:
-                names.add(arg.rsplit(b'/', 1)[1].decode())
-    return names
-
-
 def last_counters(bag, node):
     """Return the counters of the last /diagnostics status of ``node`` in the bag."""
     found = statuses(bag, node)
@@ -157,7 +143,7 @@ def test_compensated_lockstep_across_hosts_equals_the_core(procs, hosts, tmp_pat
     cell.start_compensator()
     cell.start_cell(5.0)
     cell.wait_node('plant', 'starting:', 150, also_alive=('compensator',))
-    on_a, on_b = processes_on(hosts.a), processes_on(hosts.b)
+    on_a, on_b = set(hosts.a.nodes().values()), set(hosts.b.nodes().values())
     assert on_a == {'plant', 'controller', 'trajectory', 'recorder'}, on_a
     assert on_b == {'compensator'}, on_b
     bag = cell.finish()
@@ -251,9 +237,7 @@ def test_link_down_and_up_mid_run(procs, hosts, tmp_path):
     # Contact kept and no force above the clean run's impact peak once compensation resumed
     # (learning from the replayed outage drove the force to 0..69 N before it was fixed).
     assert min(after) > 5.0 and max(after) < min(peak, FORCE_LIMIT), (min(after), max(after))
-    phi = [m.vector for _, m in bag.messages['/compensator/correction'] if step_of(m) > resumed]
-    assert any(abs(v.x) > 1e-4 or abs(v.y) > 1e-4 for v in phi)
-    assert 'reference_lost' not in statuses(bag, 'controller')[-1][1].message
+    check_resumed(bag, resumed)
     print(f'link down {outage:.0f} s: {controller["references_held"]} steps held, '
           f'{controller.get("references_rejected_stale", 0)} replayed references rejected as '
           f'stale, compensator skipped {compensator["late_steps_skipped"]} late steps '

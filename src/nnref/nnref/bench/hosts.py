@@ -128,6 +128,21 @@ class Host:
         done = _ip('netns', 'pids', self.namespace, check=False)
         return [int(p) for p in done.stdout.split()]
 
+    def nodes(self):
+        """Return {pid: executable} of the nnref nodes running on this host."""
+        found = {}
+        for pid in self.pids():
+            try:
+                with open(f'/proc/{pid}/cmdline', 'rb') as f:
+                    args = f.read().split(b'\0')
+            except OSError:
+                continue  # gone meanwhile
+            name = next((a.rsplit(b'/', 1)[1].decode() for a in args if b'/lib/nnref/' in a),
+                        None)
+            if name is not None:
+                found[pid] = name
+        return found
+
     def link(self, up):
         """Set this host's end of the link up (True) or down (False)."""
         _ip('-n', self.namespace, 'link', 'set', 'dev', INTERFACE, 'up' if up else 'down')

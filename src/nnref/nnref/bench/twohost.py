@@ -76,14 +76,7 @@ def _set_fifo(hosts, priorities):
     """Move the node processes of both hosts to SCHED_FIFO; return a label of what was done."""
     moved = []
     for host in (hosts.a, hosts.b):
-        for pid in host.pids():
-            try:
-                with open(f'/proc/{pid}/cmdline', 'rb') as f:
-                    args = f.read().split(b'\0')
-            except OSError:
-                continue
-            name = next((a.rsplit(b'/', 1)[1].decode() for a in args
-                         if b'/lib/nnref/' in a), None)
+        for pid, name in host.nodes().items():
             if name in priorities:
                 done = subprocess.run(['chrt', '-a', '-f', '-p', str(priorities[name]),
                                        str(pid)], capture_output=True, text=True)
