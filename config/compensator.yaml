@@ -1,48 +1,63 @@
-# Neural reference compensator: network, training signals, input scaling.
+# Reference compensator: network, the controller's published gains, training.
+# Generated from the configuration dataclasses (python -m nnref.nodes.config_files config/).
 # Doubles are written with a decimal point (100.0): ROS 2 parameters are typed.
 compensator:
   ros__parameters:
-    # lockstep: wait for every step; realtime: 200 Hz wall clock
-    timing: 'lockstep'
-    # control period [s]
-    period: 0.005
-    kinematics:
-      # link lengths for the forward kinematics of the measured joints [m]
-      link_lengths: [0.4, 0.4]
     # learn, frozen (no learning) or off (raw trajectory passes)
     mode: 'learn'
+    # who computes phi: network (nnref's law), paper (as printed) or pi (outer loop)
+    method: 'network'
     network:
-      # hidden units
+      # hidden units (paper: 6)
       hidden: 6
       # eta per output [phi_p, phi_f] (eq. 25)
-      learning_rates: [0.001, 0.0007]
-      # alpha (eq. 25)
+      learning_rates: [0.001, 0.0003]
+      # alpha of eq. (25)
       momentum: 0.9
-      # initial weights in [-s, s]
+      # initial weights uniform in [-s, s]
       init_scale: 0.03
       # seed of the initial weights
       seed: 1
-    training:
-      # M of v_p
+    gains:
+      # M of eq. (10) in y
       position_mass: 1.0
-      # B of v_p
+      # B of eq. (10) in y (k_d)
       position_damping: 20.0
-      # K of v_p
+      # K of eq. (10) in y (k_p)
       position_stiffness: 100.0
-      # m of v_f
+      # m of eq. (10) in x
       force_mass: 1.0
-      # b of v_f
+      # b of eq. (10) in x
       force_damping: 100.0
-      # k of v_f, free space
+      # k of eq. (10) in x, free space
       free_space_stiffness: 2500.0
-      # v_f in contact: eq. 19 or 22
-      contact_signal: 'force_pd'
-      # include finite-difference acceleration errors in v
+    training:
+      # v_f in contact of method 'paper': eq. (19) or eq. (22)
+      contact_signal: 'force_error'
+      # include finite-difference acceleration errors in v (method 'paper')
       acceleration_terms: true
-      # scale of v_f in free space
-      free_space_scale: 0.04
-      # gain of the force-rate term of 'force_pd' [s]
-      rate_gain: 0.015
+    learning:
+      # tracker step per residual (y, x) [s^2]
+      tracker_gains: [0.004, 0.003]
+      # tracker leak per step
+      tracker_leak: 0.01
+      # normalized rates of the network outputs (y, x)
+      map_rates: [0.1, 0.02]
+      # normalized rate of the force-tracking output
+      force_rate: 0.01
+      # eps of the normalized update
+      normalization: 0.001
+      # initial W1 uniform in [-s, s] (W2 starts at zero)
+      feature_scale: 0.5
+      # scale of the direction input tanh(yd_d / s) [m/s]
+      direction_scale: 0.005
+      # learn phi_f in free space too (eq. 21)
+      free_space_learning: false
+    outer_loop:
+      # PI gains (k_p, k_i [1/s]) on the y error
+      y_gains: [16.0, 80.0]
+      # PI gains (k_p [m/s/N], k_i [m/s^2/N]) on the force error in contact
+      force_gains: [0.0, 0.2]
     scaling:
       # input scale of y_d [m]
       position: 0.1
@@ -56,14 +71,12 @@ compensator:
       error: 0.005
       # input scale of eps_dot [m/s]
       error_rate: 0.05
-    # contact when F_x exceeds it [N]
+    # contact space when the measured F_x exceeds it [N]
     contact_threshold: 0.5
-    weights:
-      # warm start: JSON weights to load at start ("" = none)
-      load_path: ''
-      # JSON file to save the weights to at exit ("" = none)
-      save_path: ''
-    # Correction envelope and divergence guard (read-only at run time; see README 'Faults').
+    # link lengths for the forward kinematics of the measured joints [m]
+    link_lengths: [0.4, 0.4]
+    # control period (sampling time) [s]
+    period: 0.005
     envelope:
       # bounds of |phi_p| [m] and |phi_f| [m or m/s]
       max_correction: [0.1, 0.5]
@@ -71,7 +84,18 @@ compensator:
       max_rate: [0.025, 0.1]
       # weight norm above which the network has diverged
       max_weight_norm: 100.0
-      # after divergence: last_good weights (frozen) or pass_through the raw trajectory
-      fallback: 'last_good'
+      # after divergence: relearn (pass through, then learn again from the initial weights), last_good weights (frozen) or pass_through
+      fallback: 'relearn'
+      # pass-through time before 'relearn' learns again [s]
+      relearn_delay: 1.0
+      # trips after which 'relearn' stays in pass-through
+      max_relearns: 3
+    # lockstep: wait for every step; realtime: a wall-clock period
+    timing: 'lockstep'
+    weights:
+      # warm start: JSON weights to load at start ("" = none)
+      load_path: ''
+      # JSON file to save the weights to at exit ("" = none)
+      save_path: ''
     # wall time without /joint_states before 'inputs lost' is reported [s]
     sensor_timeout: 2.0

@@ -3,27 +3,45 @@
 The compensator sits in front of the sealed controller. It reads the raw desired trajectory
 and the robot's sensors, learns online, and hands the controller a rewritten reference. The
 controller's law stays exactly eq. (10) with phi = 0; the rewritten reference makes it compute
-what eq. (10) gives with the network outputs phi_p, phi_f:
+what eq. (10) gives with the correction phi = (phi_p, phi_f):
 
     y reference  y'_d = y_d + phi_p           ->  K_p (eps + phi_p)         (eq. 10, V_p)
     x, contact   x'_e velocity + phi_f        ->  B (E_dot + phi_f)         (eq. 10, V_f)
-    x, free      x'_e position + phi_f        ->  K (E + phi_f)             (eq. 10, V_f)
+    x, free      x'_e position + phi_f        ->  K (E + phi_f)             (eq. 10, 'paper')
+    x, free      x'_e velocity + phi_f        ->  B (E_dot + phi_f)         ('network', 'pi')
+
+``method`` chooses who computes phi: 'network' (nnref's law, ``nnref.core.learning``),
+'paper' (the paper as printed) or 'pi' (a classical PI outer loop, ``nnref.core.outer_loop``).
+Every method goes through the same envelope and divergence guard (``nnref.core.envelope``).
 """
 
-from dataclasses import dataclass, field, replace
-import json
+from dataclasses import dataclass, replace
 import math
 
-from nnref.core.envelope import CorrectionEnvelope, DivergenceGuard, EnvelopeConfig
+from nnref.core.controller import ImpedanceGains
+from nnref.core.envelope import (
+    CorrectionEnvelope,
+    DivergenceGuard,
+    EnvelopeConfig,
+    weight_norm,
+)
+from nnref.core.learning import NnrefLaw, PaperLaw, Sample
 from nnref.core.model import TwoLinkArm, TwoLinkParameters
-from nnref.core.network import NetworkConfig, NeuralNetwork
+from nnref.core.network import NetworkConfig
+from nnref.core.outer_loop import OuterLoop, OuterLoopConfig
+from nnref.core.schema import check, param, section
+from nnref.core.signals import ReferencePoint
+from nnref.core.timing import period_param
+from nnref.core.weights import read_weights, write_weights
 
 MODES = ('learn', 'frozen', 'off')
-CONTACT_SIGNALS = ('force_error', 'force_rate', 'force_pd')
+METHODS = ('network', 'paper', 'pi')
+CONTACT_SIGNALS = ('force_error', 'force_rate')
+LAWS = {'network': NnrefLaw, 'paper': PaperLaw, 'pi': OuterLoop}
 
 
 def rewrite_reference(raw, phi_p, phi_f, in_contact):
-    """Map (raw reference, phi) to the reference the sealed controller gets (eq. 10).
+    """Map (raw reference, phi) to the reference the sealed controller gets, as eq. (10).
 
     phi_p [m] shifts the desired y position; phi_f shifts the x reference: its position [m] in
     free space, its velocity [m/s] in contact space.
@@ -33,46 +51,73 @@ def rewrite_reference(raw, phi_p, phi_f, in_contact):
     return replace(raw, y=raw.y + phi_p, x=raw.x + phi_f)
 
 
+def rewrite_velocity(raw, phi_p, phi_f):
+    """Map (raw reference, phi) to the controller's reference with phi_f always a velocity.
+
+    phi_f [m/s] shifts the velocity of the x reference in free space and in contact alike, so
+    it adds B phi_f / M to the controller's acceleration command on both sides of a contact
+    switch (beyond the paper; see ``nnref.core.learning``).
+    """
+    return ReferencePoint(raw.x, raw.y + phi_p, raw.vx + phi_f, raw.vy, raw.ax, raw.ay)
+
+
 @dataclass(frozen=True)
 class TrainingSignalConfig:
-    """Constants of the training signals of eqs. (19)-(22).
+    """Training signals of the paper's law (method 'paper'), eqs. (18)-(22).
 
     Position direction (from eq. 18): v_p = [eps_dd] + (B eps_dot + K eps) / M.
     Force direction, free space (eq. 21): v_f = [E_dd] + (b E_dot + k E + F_d) / m.
-    Force direction, contact (eqs. 19 and 22): v_f = F_d - F_e ('force_error', eq. 19),
-    dF_d/dt - dF_e/dt ('force_rate', eq. 22 as printed) or, by default, their combination
-    (F_d - F_e) + rate_gain (dF_d/dt - dF_e/dt) ('force_pd', eq. 19 + rate_gain * eq. 22):
-    eq. 19 alone makes the network a pure integrator of the force error that diverges above
-    small learning rates; the rate term adds damping (see docs/paper_map.md).
-    The bracketed acceleration terms are finite differences of the measured velocity errors
-    and are used when ``acceleration_terms`` is true. v_f in free space is multiplied by
-    ``free_space_scale`` (default B / K = 100 / 2500): phi_f acts through K in free space but
-    through B in contact, and the scale gives both phases the same learning-loop gain.
-    The gains default to the controller's published gains (the integrator knows them; the
-    controller does not know the network).
+    Force direction, contact: v_f = F_d - F_e ('force_error', eq. 19) or dF_d/dt - dF_e/dt
+    ('force_rate', eq. 22, backward difference). The bracketed acceleration terms are finite
+    differences of the measured velocity errors, used when ``acceleration_terms`` is true.
+    The gains are the controller's published gains (``CompensatorConfig.gains``).
     """
 
-    position_mass: float = 1.0
-    position_damping: float = 20.0
-    position_stiffness: float = 100.0
-    force_mass: float = 1.0
-    force_damping: float = 100.0
-    free_space_stiffness: float = 2500.0
-    contact_signal: str = 'force_pd'
-    acceleration_terms: bool = True
-    free_space_scale: float = 0.04
-    rate_gain: float = 0.015
+    contact_signal: str = param('force_error', "v_f in contact of method 'paper': eq. (19) "
+                                'or eq. (22)', choices=CONTACT_SIGNALS)
+    acceleration_terms: bool = param(True, "include finite-difference acceleration errors in "
+                                     "v (method 'paper')")
 
     def __post_init__(self):
         """Validate the training-signal constants."""
-        if self.contact_signal not in CONTACT_SIGNALS:
-            raise ValueError(f'contact_signal must be one of {CONTACT_SIGNALS}, '
-                             f'got {self.contact_signal!r}')
-        for name in ('position_mass', 'force_mass', 'free_space_scale'):
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f'training-signal {name} must be > 0: {getattr(self, name)}')
-        if not self.rate_gain >= 0.0:
-            raise ValueError(f'training-signal rate_gain must be >= 0 s: {self.rate_gain}')
+        check(self)
+
+
+@dataclass(frozen=True)
+class LearningConfig:
+    """Constants of nnref's law (method 'network'; ``nnref.core.learning``).
+
+    tracker_gains: per step, the tracker moves (phi_p, phi_f) by this times the residual
+        [m or m/s per m/s^2]; with the residual's gain K/M = B/M = 100 /s^2 the loop gain per
+        step is 100 times it (below 0.62 stays stable with up to 2 steps of reference latency).
+    tracker_leak: fraction of the tracker state given back to the network per step.
+    map_rates: normalized-LMS rates of the network's (phi_p, phi_f) outputs: the fraction of
+        the needed correction learned per step at the current input.
+    force_rate: the same for the force-tracking output (F_d - F_e) / B in contact.
+    normalization: eps of the normalized LMS step (keeps it finite at zero gradient).
+    feature_scale: W1 is drawn uniformly in [-s, s] (random features), W2 starts at zero.
+    direction_scale: the direction input is tanh(yd_d / direction_scale) [m/s].
+    free_space_learning: learn phi_f in free space too (eq. 21).
+    """
+
+    tracker_gains: tuple = param((0.004, 0.003), 'tracker step per residual (y, x)', unit='s^2',
+                                 low=0.0, high=1.0)
+    tracker_leak: float = param(0.01, 'tracker leak per step', low=0.0, high=1.0)
+    map_rates: tuple = param((0.1, 0.02), 'normalized rates of the network outputs (y, x)',
+                             low=0.0, high=1.0)
+    force_rate: float = param(0.01, 'normalized rate of the force-tracking output', low=0.0,
+                              high=1.0)
+    normalization: float = param(1e-3, 'eps of the normalized update', low=0.0,
+                                 open_low=True, high=1e3)
+    feature_scale: float = param(0.5, 'initial W1 uniform in [-s, s] (W2 starts at zero)',
+                                 low=0.0, high=100.0)
+    direction_scale: float = param(0.005, 'scale of the direction input tanh(yd_d / s)',
+                                   unit='m/s', low=0.0, open_low=True, high=1e3)
+    free_space_learning: bool = param(False, 'learn phi_f in free space too (eq. 21)')
+
+    def __post_init__(self):
+        """Validate the constants."""
+        check(self)
 
 
 @dataclass(frozen=True)
@@ -83,179 +128,183 @@ class InputScaling:
                  (F_d - F_e) / force, eps / error, eps_dot / error_rate].
     """
 
-    position: float = 0.1
-    velocity: float = 0.2
-    acceleration: float = 0.5
-    force: float = 20.0
-    error: float = 0.005
-    error_rate: float = 0.05
+    position: float = param(0.1, 'input scale of y_d', unit='m', low=0.0, open_low=True,
+                            high=1e9)
+    velocity: float = param(0.2, 'input scale of yd_d', unit='m/s', low=0.0, open_low=True,
+                            high=1e9)
+    acceleration: float = param(0.5, 'input scale of ydd_d', unit='m/s^2', low=0.0,
+                                open_low=True, high=1e9)
+    force: float = param(20.0, 'input scale of F_d - F_e', unit='N', low=0.0, open_low=True,
+                         high=1e9)
+    error: float = param(0.005, 'input scale of eps', unit='m', low=0.0, open_low=True,
+                         high=1e9)
+    error_rate: float = param(0.05, 'input scale of eps_dot', unit='m/s', low=0.0,
+                              open_low=True, high=1e9)
 
     def __post_init__(self):
         """Validate the scales."""
-        for name in ('position', 'velocity', 'acceleration', 'force', 'error', 'error_rate'):
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f'input scale {name} must be > 0: {getattr(self, name)}')
+        check(self)
 
 
 @dataclass(frozen=True)
 class CompensatorConfig:
     """Configuration of the reference compensator.
 
-    mode: 'learn' (learn online and compensate), 'frozen' (compensate with the current
-        weights, no learning), 'off' (learning off: the raw trajectory passes unchanged).
+    mode: 'learn' (learn online and compensate), 'frozen' (compensate, no learning), 'off'
+        (the raw trajectory passes unchanged).
+    method: 'network' (nnref's law), 'paper' (the paper as printed), 'pi' (PI outer loop).
+    network: the paper's network constants (method 'paper'; 'network' takes its size and seed).
+    gains: the sealed controller's published impedance gains (the training signals' M, B, K).
+    training: the paper's training signals; learning: nnref's law; outer_loop: the PI gains.
     contact_threshold: contact space when the measured F_x exceeds it [N]; set it to the
         sealed controller's published threshold.
-    kinematics: link data used for forward kinematics of the measured joint angles.
+    link_lengths: used for forward kinematics of the measured joint angles.
     envelope: bounds of phi and its rate, weight-norm bound and divergence fallback.
     """
 
-    mode: str = 'learn'
-    network: NetworkConfig = field(default_factory=NetworkConfig)
-    training: TrainingSignalConfig = field(default_factory=TrainingSignalConfig)
-    scaling: InputScaling = field(default_factory=InputScaling)
-    contact_threshold: float = 0.5
-    kinematics: TwoLinkParameters = field(default_factory=TwoLinkParameters)
-    period: float = 0.005
-    envelope: EnvelopeConfig = field(default_factory=EnvelopeConfig)
+    mode: str = param('learn', 'learn, frozen (no learning) or off (raw trajectory passes)',
+                      choices=MODES)
+    method: str = param('network', "who computes phi: network (nnref's law), paper (as "
+                        'printed) or pi (outer loop)', choices=METHODS)
+    network: NetworkConfig = section(NetworkConfig, 'the network of eqs. (23)-(26)')
+    gains: ImpedanceGains = section(ImpedanceGains, "the controller's published gains")
+    training: TrainingSignalConfig = section(TrainingSignalConfig, "the paper's signals")
+    learning: LearningConfig = section(LearningConfig, "nnref's law")
+    outer_loop: OuterLoopConfig = section(OuterLoopConfig, 'the PI outer loop')
+    scaling: InputScaling = section(InputScaling, 'network input scales')
+    contact_threshold: float = param(0.5, 'contact space when the measured F_x exceeds it',
+                                     unit='N', low=0.0, high=1e9)
+    link_lengths: tuple = param((0.4, 0.4), 'link lengths for the forward kinematics of the '
+                                'measured joints', unit='m', low=1e-3, high=10.0)
+    period: float = period_param()
+    envelope: EnvelopeConfig = section(EnvelopeConfig, 'correction envelope (read-only)')
 
     def __post_init__(self):
         """Validate the configuration."""
-        if self.mode not in MODES:
-            raise ValueError(f'mode must be one of {MODES}, got {self.mode!r}')
+        check(self)
         if self.network.inputs != 6 or self.network.outputs != 2:
-            raise ValueError('the compensator network has 6 inputs and 2 outputs')
-        if not self.period > 0.0:
-            raise ValueError(f'period must be > 0 s: {self.period}')
+            raise ValueError("the paper's compensator network has 6 inputs and 2 outputs")
 
 
 class ReferenceCompensator:
-    """Online neural compensation at the desired-trajectory level."""
+    """Online reference compensation by ``config.method``, inside the envelope and guard."""
 
     def __init__(self, config=CompensatorConfig()):
-        """Create the network with seeded initial weights."""
+        """Create the method's law (seeded initial weights)."""
         self.config = config
-        self.network = NeuralNetwork(config.network)
-        self._kin = TwoLinkArm(config.kinematics)
-        self._previous = None  # (eps_dot, E_dot, F_d - F_e) of the last step
+        self.law = LAWS[config.method](config)
+        self._kin = TwoLinkArm(TwoLinkParameters(link_lengths=config.link_lengths))
         self.phi = (0.0, 0.0)  # (phi_p, phi_f)
-        self.training_signal = (0.0, 0.0)
         self.in_contact = False
         self.envelope = CorrectionEnvelope(config.envelope)
         self.guard = DivergenceGuard(config.envelope)
-        self.guard.remember(self.network)
+        self._rearm_step = None  # step count at which a 'relearn' fallback learns again
+        self._steps = 0
         self._paused = 0  # steps left without learning (pause_learning)
+        if self.network is not None:
+            self.guard.remember(self.network)
+
+    @property
+    def network(self):
+        """The law's network (None for the PI outer loop)."""
+        return self.law.network
+
+    @property
+    def training_signal(self):
+        """The law's training signal of the last step (see the law)."""
+        return self.law.training_signal
+
+    def weight_norm(self):
+        """Return the Frobenius norm of the network's weights (0 without a network)."""
+        net = self.network
+        return 0.0 if net is None else net.norm()
 
     def pause_learning(self, steps):
-        """Learn nothing for the next ``steps`` steps; the network keeps compensating.
+        """Learn nothing for the next ``steps`` steps; the law keeps compensating.
 
         For inputs that come back after an outage: the data of the outage shows the sealed
         controller holding its last valid reference, not following this compensator's outputs,
-        so eq. (25) would judge outputs that were never used. The finite differences of the
-        training signal restart too (the previous step is not the one before).
+        so learning would judge outputs that were never used. The first step that learns again
+        learns from a step inside the pause (a reference that was used), never from one before.
         """
         if steps < 0:
             raise ValueError(f'steps must be >= 0: {steps}')
         self._paused = max(self._paused, steps)
-        self._previous = None
 
     def step(self, measurement, raw, desired_force):
-        """Return the rewritten reference for one control step and update the network.
+        """Return the rewritten reference for one control step and learn.
 
         measurement: ``Measurement`` of this step; raw: the raw desired ``ReferencePoint`` of
-        this step; desired_force: F_d [N]. The training signal of this step judges the output
-        of the previous step, so the update (eq. 25) uses the previous forward pass, then the
-        network is evaluated at this step's input.
+        this step; desired_force: F_d [N]. The law learns from what its previous output did
+        (the residual or training signal of this step), then computes this step's phi.
         """
         c = self.config
         if c.mode == 'off':
             return raw
+        self._steps += 1
         q1, q2 = measurement.q
         qd1, qd2 = measurement.qd
         fx = measurement.force[0]
-        x, y, j11, j12, j21, j22 = self._kin._kinematics(q1, q2)
-        vx = j11 * qd1 + j12 * qd2
-        vy = j21 * qd1 + j22 * qd2
-        eps, eps_dot = raw.y - y, raw.vy - vy
-        big_e, big_e_dot = raw.x - x, raw.vx - vx
-        force_error = desired_force - fx
-        contact = fx > c.contact_threshold
-        v = self._training_signal(eps, eps_dot, big_e, big_e_dot, force_error, contact,
-                                  desired_force)
-        self._previous = (eps_dot, big_e_dot, force_error)
-        self.training_signal = v
+        x, y, j11, j12, j21, j22 = self._kin.kinematics(q1, q2)
+        sample = Sample(raw, x, y, j11 * qd1 + j12 * qd2, j21 * qd1 + j22 * qd2, fx,
+                        desired_force, fx > c.contact_threshold)
+        self.in_contact = sample.contact
         guard = self.guard
-        learn = self._paused == 0
+        if guard.tripped and self._rearm_step is not None and self._steps >= self._rearm_step:
+            guard.rearm()
+            self._rearm_step = None
+        learn = c.mode == 'learn' and not guard.tripped and self._paused == 0
         self._paused = max(0, self._paused - 1)
-        if c.mode == 'learn' and learn and self.network._input is not None and not guard.tripped:
-            self.network.update(v)
-            if guard.healthy(self.network.w1, self.network.w2):
-                guard.remember(self.network)
-            else:
-                guard.trip(self.network, 'weights not finite or above the norm bound')
-        self.in_contact = contact
-        if guard.tripped and c.envelope.fallback == 'pass_through':
-            self.phi = self.envelope.apply((0.0, 0.0))
-            return rewrite_reference(raw, self.phi[0], self.phi[1], contact)
-        s = c.scaling
-        u = (raw.y / s.position, raw.vy / s.velocity, raw.ay / s.acceleration,
-             force_error / s.force, eps / s.error, eps_dot / s.error_rate)
-        phi = self.network.forward(u)
-        if not (math.isfinite(phi[0]) and math.isfinite(phi[1])):
-            if not guard.tripped:
-                guard.trip(self.network, 'network output not finite')
+        phi = self.law.step(sample, learn)
+        if not guard.tripped:
+            net = self.network
+            if not (math.isfinite(phi[0]) and math.isfinite(phi[1])):
+                self._trip('output not finite')
+            elif net is not None and not guard.healthy(net.norm()):
+                self._trip('weights not finite or above the norm bound')
+            elif net is not None and learn and c.envelope.fallback == 'last_good':
+                guard.remember(net)
+        if guard.tripped and c.envelope.fallback != 'last_good':
+            phi = (0.0, 0.0)
+        elif not (math.isfinite(phi[0]) and math.isfinite(phi[1])):
             phi = (0.0, 0.0)
         phi_p, phi_f = self.phi = self.envelope.apply(phi)
-        return rewrite_reference(raw, phi_p, phi_f, contact)
+        if self.law.velocity_channel:
+            return rewrite_velocity(raw, phi_p, phi_f)
+        return rewrite_reference(raw, phi_p, phi_f, sample.contact)
 
-    def _training_signal(self, eps, eps_dot, big_e, big_e_dot, force_error, contact, f_d):
-        """Return v = [v_position, v_force] of eqs. (19)-(22)."""
-        t = self.config.training
-        prev = self._previous
-        use_acc = t.acceleration_terms and prev is not None
-        inv_dt = 1.0 / self.config.period
-        v_p = (t.position_damping * eps_dot + t.position_stiffness * eps) / t.position_mass
-        if use_acc:
-            v_p += (eps_dot - prev[0]) * inv_dt
-        if not contact:
-            v_f = (t.force_damping * big_e_dot + t.free_space_stiffness * big_e
-                   + f_d) / t.force_mass
-            if use_acc:
-                v_f += (big_e_dot - prev[1]) * inv_dt
-            v_f *= t.free_space_scale
-        elif t.contact_signal == 'force_error':
-            v_f = force_error
-        elif t.contact_signal == 'force_pd':
-            v_f = force_error
-            if prev is not None:
-                v_f += t.rate_gain * (force_error - prev[2]) * inv_dt
-        else:
-            v_f = 0.0 if prev is None else (force_error - prev[2]) * inv_dt
-        return (v_p, v_f)
+    def _trip(self, reason):
+        """Trip the guard and fall back as ``envelope.fallback`` says."""
+        env = self.config.envelope
+        self.guard.trip(self.network, reason)
+        if env.fallback == 'relearn' and self.guard.trip_count <= env.max_relearns:
+            self.law.reset()
+            self._rearm_step = self._steps + max(1, int(round(env.relearn_delay
+                                                              / self.config.period)))
 
     def save_weights(self, path):
-        """Write the network weights and shape to a JSON file (warm start)."""
-        w1, w2 = self.network.weights()
-        n = self.config.network
-        with open(path, 'w', encoding='utf-8') as f:
-            json.dump({'format': 'nnref-weights-1', 'inputs': n.inputs, 'hidden': n.hidden,
-                       'outputs': n.outputs, 'w1': w1, 'w2': w2}, f, indent=1)
+        """Write the network weights and shape to a JSON file atomically (warm start).
+
+        Raises OSError (a full disk, ...) with an existing file left unchanged; see
+        ``nnref.core.weights.write_weights``.
+        """
+        if self.network is None:
+            raise ValueError(f'method {self.config.method!r} has no network weights to save')
+        write_weights(path, self.network.config, *self.network.weights())
 
     def load_weights(self, path):
-        """Load weights saved by ``save_weights``; ValueError on a malformed file."""
-        try:
-            with open(path, encoding='utf-8') as f:
-                data = json.load(f)
-            w1, w2 = data['w1'], data['w2']
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise ValueError(f'cannot read weights from {path}: {exc}') from None
-        try:
-            finite = all(math.isfinite(float(x)) for r in list(w1) + list(w2) for x in r)
-        except (ValueError, TypeError) as exc:
-            raise ValueError(f'weights in {path} are not nested lists of numbers: {exc}') from None
-        if not finite:
-            raise ValueError(f'weights in {path} are not finite')
-        self.network.set_weights(w1, w2)
-        if not self.guard.healthy(self.network.w1, self.network.w2):
+        """Load weights saved by ``save_weights``; ValueError (one line) on a bad file.
+
+        The file is read strictly (``nnref.core.weights.read_weights``: size, numbers, shape)
+        and its weights must be within the envelope's weight-norm bound; on any problem the
+        current weights stay.
+        """
+        if self.network is None:
+            raise ValueError(f'method {self.config.method!r} has no network weights to load')
+        w1, w2 = read_weights(path, self.network.config)
+        # weight_norm is what network.norm() computes (its compiled twin is bit for bit equal).
+        if not self.guard.healthy(weight_norm(w1, w2)):
             raise ValueError(f'weights in {path} exceed the weight-norm bound '
                              f'{self.config.envelope.max_weight_norm}')
+        self.network.set_weights(w1, w2)
         self.guard.remember(self.network)

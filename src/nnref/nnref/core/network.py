@@ -5,7 +5,9 @@ import math
 from operator import mul
 import random
 
+from nnref.core.envelope import weight_norm
 from nnref.core.kernels import choose
+from nnref.core.schema import check, param
 
 try:
     from nnref.core import _network
@@ -31,25 +33,29 @@ class NetworkConfig:
     seed: seed of the weight initialization.
     """
 
+    hidden: int = param(6, 'hidden units (paper: 6)', low=1, high=256)
+    learning_rates: tuple = param((1e-3, 3e-4), 'eta per output [phi_p, phi_f] (eq. 25)',
+                                  low=0.0, high=1e9, length=None)
+    momentum: float = param(0.9, 'alpha of eq. (25)', low=0.0, high=1.0, open_high=True)
+    init_scale: float = param(0.03, 'initial weights uniform in [-s, s]', low=0.0, high=100.0)
+    seed: int = param(1, 'seed of the initial weights', low=0, high=2**31 - 1)
     inputs: int = 6
-    hidden: int = 6
     outputs: int = 2
-    learning_rates: tuple = (1e-3, 7e-4)
-    momentum: float = 0.9
-    init_scale: float = 0.03
-    seed: int = 1
 
     def __post_init__(self):
-        """Validate the shape and learning constants."""
-        for name in ('inputs', 'hidden', 'outputs'):
-            if getattr(self, name) < 1:
-                raise ValueError(f'network size {name} must be >= 1: {getattr(self, name)}')
-        if len(self.learning_rates) != self.outputs or min(self.learning_rates) < 0.0:
-            raise ValueError(f'need {self.outputs} learning rates >= 0: {self.learning_rates}')
-        if not 0.0 <= self.momentum < 1.0:
-            raise ValueError(f'momentum must be in [0, 1): {self.momentum}')
-        if not self.init_scale >= 0.0:
-            raise ValueError(f'init_scale must be >= 0: {self.init_scale}')
+        """Validate the shape and learning constants (the shape is not a parameter).
+
+        ``inputs`` and ``outputs`` follow from what the network is used for (the compensator
+        sets them per method), so they are plain fields, not configuration parameters.
+        """
+        check(self)
+        for name in ('inputs', 'outputs'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 256:
+                raise ValueError(f'NetworkConfig.{name} must be an integer in [1, 256]: {value!r}')
+        if len(self.learning_rates) != self.outputs:
+            raise ValueError(f'NetworkConfig.learning_rates needs {self.outputs} values (one per '
+                             f'output), got {len(self.learning_rates)}')
 
 
 class NeuralNetwork:
@@ -103,11 +109,48 @@ class NeuralNetwork:
         d phi_j / d W2[j][i] = h_i and d phi_j / d W1[i][k] = W2[j][i] f'(a_i) u_k, with
         f'(a) = (1 - f(a)^2) / 2. Gradients use the weights that produced the last output.
         """
+        self._apply([eta * vj for eta, vj in zip(self.config.learning_rates, v)])
+
+    def normalized_update(self, errors, rates, eps):
+        """Move each output j at the last input by about rates[j] * errors[j] (normalized LMS).
+
+        The step of output j is rates[j] * errors[j] * (d phi_j / d w) / (eps + |d phi_j/dw|^2),
+        so that its own first-order change at the last input is rates[j] / (1 + eps / |.|^2)
+        of errors[j], whatever the size of the activations (beyond the paper: eq. 25 with the
+        learning rate normalized by the gradient norm). The steps of all outputs are summed and
+        applied as one eq. (25) step (momentum ``config.momentum``).
+        """
+        ub, hb = self._need_forward()
+        if self.kernel == 'c':
+            self._apply(_network.nlms_ev(self.w2, ub, hb, errors, rates, eps))
+            return
+        uu, hh = sum(map(mul, ub, ub)), sum(map(mul, hb, hb))
+        slopes = [0.5 * (1.0 - h * h) for h in hb[:-1]]  # f'(a_i) of eq. (26)
+        ev = []
+        for row, rate, error in zip(self.w2, rates, errors):
+            back = list(map(mul, row, slopes))  # d phi_j / d h_i times f'(a_i)
+            ev.append(rate * error / (eps + hh + uu * sum(map(mul, back, back))))
+        self._apply(ev)
+
+    def norm(self):
+        """Return the Frobenius norm of all weights (``nnref.core.envelope.weight_norm``)."""
+        if self.kernel == 'c':
+            return _network.norm(self.w1, self.w2)
+        return weight_norm(self.w1, self.w2)
+
+    def has_forward(self):
+        """Return True once a forward pass was made since creation or ``set_weights``."""
+        return self._input is not None
+
+    def _need_forward(self):
         if self._input is None:
             raise RuntimeError('update() needs a forward() first')
-        ub, hb = self._input, self._hidden
+        return self._input, self._hidden
+
+    def _apply(self, ev):
+        """Apply Delta w = ev_j d phi_j / d w + alpha Delta w(t - 1) at the last forward pass."""
+        ub, hb = self._need_forward()
         alpha = self.config.momentum
-        ev = [eta * vj for eta, vj in zip(self.config.learning_rates, v)]
         if self.kernel == 'c':
             _network.update(self.w1, self.w2, self.dw1, self.dw2, ub, hb, ev, alpha)
             return
