@@ -340,3 +340,29 @@ def test_saturated_correction_trips_before_the_cell_is_hurt():
     unguarded = simulate(with_factors(cell, {'compensator.envelope.saturation_limit': 100}),
                          3.0).outcome
     assert unguarded.stopped_at is not None
+
+
+def test_pause_learning_freezes_the_weights_for_that_many_steps():
+    """pause_learning(n): n steps compensate without learning, then learning resumes.
+
+    The first step that learns again learns from a step inside the pause (one whose reference
+    was used), never from one before it.
+    """
+    paused, straight = ReferenceCompensator(), ReferenceCompensator()
+    steps = [measurement(t=0.005 * k, force=(25.0 + k, 0.0)) for k in range(12)]
+    for m in steps[:4]:
+        paused.step(m, RAW, F_D)
+        straight.step(m, RAW, F_D)
+    assert paused.network.weights() == straight.network.weights()
+    paused.pause_learning(3)
+    before = paused.network.weights()
+    for m in steps[4:7]:
+        paused.step(m, RAW, F_D)
+        straight.step(m, RAW, F_D)
+        assert paused.network.weights() == before
+    assert straight.network.weights() != before  # the twin learned meanwhile
+    for m in steps[7:]:
+        paused.step(m, RAW, F_D)
+    assert paused.network.weights() != before
+    with pytest.raises(ValueError):
+        paused.pause_learning(-1)

@@ -202,6 +202,7 @@ class ReferenceCompensator:
         self._rearm_step = None  # step count at which a 'relearn' fallback learns again
         self._steps = 0
         self._saturated = deque(maxlen=config.envelope.saturation_window)
+        self._paused = 0  # steps left without learning (pause_learning)
         if self.network is not None:
             self.guard.remember(self.network)
 
@@ -219,6 +220,18 @@ class ReferenceCompensator:
         """Return the Frobenius norm of the network's weights (0 without a network)."""
         net = self.network
         return 0.0 if net is None else net.norm()
+
+    def pause_learning(self, steps):
+        """Learn nothing for the next ``steps`` steps; the law keeps compensating.
+
+        For inputs that come back after an outage: the data of the outage shows the sealed
+        controller holding its last valid reference, not following this compensator's outputs,
+        so learning would judge outputs that were never used. The first step that learns again
+        learns from a step inside the pause (a reference that was used), never from one before.
+        """
+        if steps < 0:
+            raise ValueError(f'steps must be >= 0: {steps}')
+        self._paused = max(self._paused, steps)
 
     def step(self, measurement, raw, desired_force):
         """Return the rewritten reference for one control step and learn.
@@ -242,7 +255,8 @@ class ReferenceCompensator:
         if guard.tripped and self._rearm_step is not None and self._steps >= self._rearm_step:
             guard.rearm()
             self._rearm_step = None
-        learn = c.mode == 'learn' and not guard.tripped
+        learn = c.mode == 'learn' and not guard.tripped and self._paused == 0
+        self._paused = max(0, self._paused - 1)
         phi = self.law.step(sample, learn)
         if not guard.tripped:
             net = self.network

@@ -6,6 +6,7 @@ outputs are /controller/joint_command and /diagnostics. It has no hook for compe
 """
 
 from dataclasses import dataclass
+import time
 
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
@@ -14,7 +15,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from nnref.core.controller import ControllerConfig, ImpedanceController
 from nnref.core.schema import check, param, section
 from nnref.core.supervisor import ControllerSupervisor
-from nnref.core.timing import period_param
+from nnref.core.timing import period_param, ReferenceTiming
 from nnref.nodes.base import ERROR, NnrefNode, timing_param, WARN
 from nnref.nodes.interface import (
     JOINT_COMMAND,
@@ -78,6 +79,8 @@ class ControllerNode(NnrefNode):
     ``safety.reference.max_missed_steps`` misses 'reference_lost' latches.
     Realtime: computes on every joint state with the latest valid reference and target.
     A protective stop latches when |F_e| exceeds ``safety.stop.force_limit``.
+    Both: the latency and age of the references it uses (``ReferenceTiming``, on its own
+    steady clock) go to /diagnostics as reference_latency_* and reference_age_* [ms].
     """
 
     CONFIG = ControllerConfig
@@ -104,6 +107,7 @@ class ControllerNode(NnrefNode):
         self._last_command = None
         self._waiting_since = None
         self._logged_reasons = set()
+        self._timing = ReferenceTiming()  # monitoring only: never changes what is computed
         if self.lockstep:
             self.wall_timer(0.002, self._check_timeout)
 
@@ -113,6 +117,7 @@ class ControllerNode(NnrefNode):
             self.count('joint_states_rejected')
             return
         self.sensors_seen()
+        self._timing.sensors(k, time.monotonic())
         self.note_sensor_step(k)
         self.clear_fault('sensors_lost')
         if k < self.last_step:
@@ -143,6 +148,7 @@ class ControllerNode(NnrefNode):
                 self.get_logger().warning(f'reference stamped step {k} rejected ({reason}); '
                                           'further rejections are counted in /diagnostics')
             return
+        self._timing.reference(k, time.monotonic())
         self._try_step(k)
 
     def _on_target(self, msg):
@@ -175,6 +181,10 @@ class ControllerNode(NnrefNode):
                 self._waiting_since = (k, 0.0, self.wall_now())  # step, waited, last check
             if not timed_out or not self.supervisor.ready():
                 return
+            if target is None and self.supervisor.last_target is None:
+                # No target was ever seen (a publisher matched late at start-up): nothing can
+                # be computed, and every check would count a miss of the reference taken.
+                return
         self._compute(k, js, wr, target)
 
     def _compute(self, k, js, wr, target):
@@ -196,6 +206,7 @@ class ControllerNode(NnrefNode):
                            'last valid one', level=WARN)
         else:
             self.clear_fault('reference_late')
+            self._timing.used(sup.guard.last_valid_step, time.monotonic())  # a fresh reference
         for event in sup.events:
             if event == 'lost':
                 n = sup.guard.config.max_missed_steps
@@ -245,7 +256,14 @@ class ControllerNode(NnrefNode):
     def publish_diagnostics(self):
         """Publish health, faults and counters, the supervisor's counters included."""
         self._sync_counters()
+        if hasattr(self, '_timing'):
+            self.measurements.update(self._timing.measurements())
         super().publish_diagnostics()
+
+    def shutdown(self):
+        """Log the reference timing of the whole run (a recorder may be gone by now)."""
+        figures = ' '.join(f'{k}={v:.3f}' for k, v in self._timing.measurements().items())
+        self.get_logger().info(f'reference timing: {figures}')
 
     def _sync_counters(self):
         sup = getattr(self, 'supervisor', None)
