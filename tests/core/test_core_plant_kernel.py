@@ -69,9 +69,33 @@ def test_closed_loop_is_identical_with_either_kernel(name, wall):
 def test_kernel_rejects_malformed_arguments():
     """The kernel checks its arguments instead of reading garbage."""
     p = Plant()
+    model = plant_module._rk4.model(_constants(p))
     with pytest.raises(TypeError, match='state must be a tuple of 4'):
-        plant_module._rk4.step((0.0, 0.0), 0.0, 0.0, p._constants)
-    with pytest.raises(TypeError, match='constants must be a tuple'):
-        plant_module._rk4.step(p.state, 0.0, 0.0, p._constants[:-1])
+        plant_module._rk4.step((0.0, 0.0), 0.0, 0.0, model)
+    with pytest.raises(TypeError, match='model must be what _rk4.model'):
+        plant_module._rk4.step(p.state, 0.0, 0.0, (1.0,) * 20)
     with pytest.raises(TypeError):
-        plant_module._rk4.step(p.state, 'x', 0.0, p._constants)
+        plant_module._rk4.step(p.state, 'x', 0.0, model)
+
+
+def _constants(p):
+    return plant_module.kernel_constants(p.arm, p.friction, p.wall,
+                                         p.config.period / p.config.substeps,
+                                         p.config.substeps)
+
+
+@pytest.mark.parametrize('change, error', [
+    (lambda c: c.pop('stiffness'), "constant 'stiffness' is missing"),
+    (lambda c: c.update(stifness=1.0), "unknown constant 'stifness'"),
+    (lambda c: c.update(profile='wavy'), "'profile' must be one of"),
+    (lambda c: c.update(profile=0.0), "'profile' must be one of"),
+    (lambda c: c.update(substeps=0), "'substeps' must be an integer"),
+    (lambda c: c.update(h='fast'), "constant 'h' must be a float"),
+])
+def test_kernel_model_takes_its_constants_by_name(change, error):
+    """Every constant is given by name: a missing, unknown or mistyped one is refused."""
+    constants = _constants(Plant())
+    plant_module._rk4.model(constants)  # complete: accepted
+    change(constants)
+    with pytest.raises((KeyError, TypeError, ValueError), match=error):
+        plant_module._rk4.model(constants)

@@ -9,34 +9,60 @@
  * no -ffast-math, -ffp-contract=off (no fused multiply-add), -fno-builtin-sin/cos (no merging
  * of sin and cos into sincos).
  *
+ * The contact law is written once here (contact_force, every profile), as it is once in
+ * Python (Wall.contact_force).
+ *
  * Python API (METH_FASTCALL, no keyword arguments):
- *   step(state, tau1, tau2, constants) -> (q1, q2, qd1, qd2)
- *     state: (q1, q2, qd1, qd2) [rad, rad/s]; tau1, tau2: joint torques held constant [N m];
- *     constants: the tuple built by nnref.core.plant.kernel_constants (order: N_CONSTANTS).
+ *   model(constants) -> model
+ *     constants: {name: value}, the dict built by nnref.core.plant.kernel_constants; every
+ *     name of FIELDS below, no other (the profile by its name, e.g. 'flat').
+ *   step(state, tau1, tau2, model) -> (q1, q2, qd1, qd2)
+ *     state: (q1, q2, qd1, qd2) [rad, rad/s]; tau1, tau2: joint torques held constant [N m].
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
-
-enum {
-  /* arm (TwoLinkArm.a1, a2, a3, g1, g2, l1, l2) */
-  K_A1, K_A2, K_A3, K_G1, K_G2, K_L1, K_L2,
-  /* friction (viscous b, Coulomb c, per joint; velocity_scale) */
-  K_B1, K_B2, K_C1, K_C2, K_VS,
-  /* wall (profile 0 flat / 1 sloped / 2 sinusoidal, position, stiffness, slope, amplitude,
-     wavelength) */
-  K_PROFILE, K_POSITION, K_STIFFNESS, K_SLOPE, K_AMPLITUDE, K_WAVELENGTH,
-  /* integration (sub-step h [s], number of sub-steps) */
-  K_H, K_SUBSTEPS,
-  N_CONSTANTS
-};
+#include <stddef.h>
+#include <string.h>
 
 typedef struct {
-  double a1, a2, a3, g1, g2, l1, l2, neg_l1, neg_l2;
+  double a1, a2, a3, g1, g2, l1, l2;
   double b1, b2, c1, c2, vs;
   int profile;
   double position, stiffness, slope, amplitude, wavelength;
+  double h;
+  long substeps;
 } Model;
+
+/* The constants of a Model by name: the keys of nnref.core.plant.kernel_constants. */
+typedef enum { REAL, COUNT, PROFILE } Kind;
+static const struct {
+  const char *name;
+  size_t offset;
+  Kind kind;
+} FIELDS[] = {
+  /* arm (TwoLinkArm.a1, a2, a3, g1, g2, l1, l2) */
+  {"a1", offsetof(Model, a1), REAL}, {"a2", offsetof(Model, a2), REAL},
+  {"a3", offsetof(Model, a3), REAL}, {"g1", offsetof(Model, g1), REAL},
+  {"g2", offsetof(Model, g2), REAL}, {"l1", offsetof(Model, l1), REAL},
+  {"l2", offsetof(Model, l2), REAL},
+  /* friction (JointFriction: viscous b, Coulomb c per joint, velocity_scale) */
+  {"viscous1", offsetof(Model, b1), REAL}, {"viscous2", offsetof(Model, b2), REAL},
+  {"coulomb1", offsetof(Model, c1), REAL}, {"coulomb2", offsetof(Model, c2), REAL},
+  {"velocity_scale", offsetof(Model, vs), REAL},
+  /* wall (Wall: profile by name, position, stiffness, slope, amplitude, wavelength) */
+  {"profile", offsetof(Model, profile), PROFILE},
+  {"position", offsetof(Model, position), REAL},
+  {"stiffness", offsetof(Model, stiffness), REAL}, {"slope", offsetof(Model, slope), REAL},
+  {"amplitude", offsetof(Model, amplitude), REAL},
+  {"wavelength", offsetof(Model, wavelength), REAL},
+  /* integration (sub-step h [s], number of sub-steps) */
+  {"h", offsetof(Model, h), REAL}, {"substeps", offsetof(Model, substeps), COUNT},
+};
+#define N_FIELDS (sizeof(FIELDS) / sizeof(FIELDS[0]))
+/* nnref.core.wall.PROFILES, in the order of the branches of contact_force */
+static const char *const PROFILES[] = {"flat", "sloped", "sinusoidal"};
+#define N_PROFILES (sizeof(PROFILES) / sizeof(PROFILES[0]))
 
 /* Wall.contact_force(x, y) with Wall.surface(y): F_e the tool exerts on the wall [N]. */
 static void contact_force(const Model *m, double x, double y, double *fx, double *fy)
@@ -82,17 +108,11 @@ static void accelerations(const Model *m, double q1, double q2, double qd1, doub
   double s1 = sin(q1), cq1 = cos(q1);
   double s12 = sin(q12), c12 = cos(q12);
   double x = m->l1 * cq1 + m->l2 * c12;  /* also J21 */
-  double j11 = m->neg_l1 * s1 - m->l2 * s12;
-  double j12 = m->neg_l2 * s12;
+  double j11 = -m->l1 * s1 - m->l2 * s12;
+  double j12 = -m->l2 * s12;
   double j22 = m->l2 * c12;
   double fx, fy;
-  if (m->profile == 0) {
-    double gap = x - m->position;
-    fx = gap > 0.0 ? m->stiffness * gap : 0.0;
-    fy = 0.0;
-  } else {
-    contact_force(m, x, m->l1 * s1 + m->l2 * s12, &fx, &fy);
-  }
+  contact_force(m, x, m->l1 * s1 + m->l2 * s12, &fx, &fy);
   double r1 = (tau1 - (-a2s * (2.0 * qd1 * qd2 + qd2 * qd2) + m->g1 * cq1 + m->g2 * c12)
                - (m->b1 * qd1 + m->c1 * tanh(qd1 / m->vs)) - (j11 * fx + x * fy));
   double r2 = (tau2 - (a2s * qd1 * qd1 + m->g2 * c12)
@@ -118,17 +138,108 @@ static int read_doubles(PyObject *tuple, Py_ssize_t n, double *out, const char *
   return 0;
 }
 
+/* Read one named constant into the model; -1 with an exception set when it is bad. */
+static int read_field(Model *m, size_t i, PyObject *value)
+{
+  char *slot = (char *)m + FIELDS[i].offset;
+  if (FIELDS[i].kind == PROFILE) {
+    const char *name = PyUnicode_Check(value) ? PyUnicode_AsUTF8(value) : NULL;
+    for (size_t p = 0; name != NULL && p < N_PROFILES; p++) {
+      if (strcmp(name, PROFILES[p]) == 0) {
+        *(int *)slot = (int)p;
+        return 0;
+      }
+    }
+    PyErr_Format(PyExc_ValueError, "constant 'profile' must be one of 'flat', 'sloped', "
+                 "'sinusoidal', not %R", value);
+    return -1;
+  }
+  if (FIELDS[i].kind == COUNT) {
+    long n = PyLong_Check(value) ? PyLong_AsLong(value) : -1;
+    if (n < 1) {
+      if (!PyErr_Occurred()) {
+        PyErr_Format(PyExc_ValueError, "constant 'substeps' must be an integer >= 1, not %R",
+                     value);
+      }
+      return -1;
+    }
+    *(long *)slot = n;
+    return 0;
+  }
+  double v = PyFloat_AsDouble(value);
+  if (v == -1.0 && PyErr_Occurred()) {
+    PyErr_Format(PyExc_TypeError, "constant '%s' must be a float, not %R", FIELDS[i].name,
+                 value);
+    return -1;
+  }
+  *(double *)slot = v;
+  return 0;
+}
+
+static void free_model(PyObject *capsule)
+{
+  PyMem_Free(PyCapsule_GetPointer(capsule, "nnref.core._rk4.Model"));
+}
+
+static PyObject *model(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
+{
+  (void)module;
+  if (nargs != 1 || !PyDict_Check(args[0])) {
+    PyErr_SetString(PyExc_TypeError, "model(constants) takes one dict {name: value}");
+    return NULL;
+  }
+  PyObject *constants = args[0];
+  if (PyDict_GET_SIZE(constants) != (Py_ssize_t)N_FIELDS) {
+    PyObject *key, *value;
+    Py_ssize_t pos = 0;
+    while (PyDict_Next(constants, &pos, &key, &value)) {
+      const char *name = PyUnicode_Check(key) ? PyUnicode_AsUTF8(key) : NULL;
+      size_t i = 0;
+      while (name != NULL && i < N_FIELDS && strcmp(name, FIELDS[i].name) != 0) {
+        i++;
+      }
+      if (name == NULL || i == N_FIELDS) {
+        PyErr_Format(PyExc_KeyError, "unknown constant %R", key);
+        return NULL;
+      }
+    }
+  }
+  Model *m = PyMem_Calloc(1, sizeof(Model));
+  if (m == NULL) {
+    return PyErr_NoMemory();
+  }
+  for (size_t i = 0; i < N_FIELDS; i++) {
+    PyObject *value = PyDict_GetItemString(constants, FIELDS[i].name);
+    if (value == NULL) {
+      PyErr_Format(PyExc_KeyError, "constant '%s' is missing", FIELDS[i].name);
+    }
+    if (value == NULL || read_field(m, i, value) < 0) {
+      PyMem_Free(m);
+      return NULL;
+    }
+  }
+  PyObject *capsule = PyCapsule_New(m, "nnref.core._rk4.Model", free_model);
+  if (capsule == NULL) {
+    PyMem_Free(m);
+  }
+  return capsule;
+}
+
 static PyObject *step(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 {
   (void)module;
   if (nargs != 4) {
-    PyErr_SetString(PyExc_TypeError, "step(state, tau1, tau2, constants) takes 4 arguments");
+    PyErr_SetString(PyExc_TypeError, "step(state, tau1, tau2, model) takes 4 arguments");
     return NULL;
   }
-  double s[4], c[N_CONSTANTS];
-  if (read_doubles(args[0], 4, s, "state") < 0 ||
-      read_doubles(args[3], N_CONSTANTS, c, "constants") < 0)
-  {
+  double s[4];
+  if (read_doubles(args[0], 4, s, "state") < 0) {
+    return NULL;
+  }
+  const Model *m = PyCapsule_GetPointer(args[3], "nnref.core._rk4.Model");
+  if (m == NULL) {
+    PyErr_Clear();
+    PyErr_SetString(PyExc_TypeError, "model must be what _rk4.model() returned");
     return NULL;
   }
   double tau1 = PyFloat_AsDouble(args[1]);
@@ -139,28 +250,20 @@ static PyObject *step(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
   if (tau2 == -1.0 && PyErr_Occurred()) {
     return NULL;
   }
-  Model m = {
-    .a1 = c[K_A1], .a2 = c[K_A2], .a3 = c[K_A3], .g1 = c[K_G1], .g2 = c[K_G2],
-    .l1 = c[K_L1], .l2 = c[K_L2], .neg_l1 = -c[K_L1], .neg_l2 = -c[K_L2],
-    .b1 = c[K_B1], .b2 = c[K_B2], .c1 = c[K_C1], .c2 = c[K_C2], .vs = c[K_VS],
-    .profile = (int)c[K_PROFILE], .position = c[K_POSITION], .stiffness = c[K_STIFFNESS],
-    .slope = c[K_SLOPE], .amplitude = c[K_AMPLITUDE], .wavelength = c[K_WAVELENGTH],
-  };
-  const double h = c[K_H];
-  const long substeps = (long)c[K_SUBSTEPS];
+  const double h = m->h;
   const double half = 0.5 * h;
   const double h6 = h / 6.0;
   double q1 = s[0], q2 = s[1], w1 = s[2], w2 = s[3];
-  for (long i = 0; i < substeps; i++) {
+  for (long i = 0; i < m->substeps; i++) {
     /* k1 = (w, a), k2 = (v, b), k3 = (u, c), k4 = (z, d), as in Plant.step */
     double a1, a2, b1, b2, c1, c2, d1, d2;
-    accelerations(&m, q1, q2, w1, w2, tau1, tau2, &a1, &a2);
+    accelerations(m, q1, q2, w1, w2, tau1, tau2, &a1, &a2);
     double v1 = w1 + half * a1, v2 = w2 + half * a2;
-    accelerations(&m, q1 + half * w1, q2 + half * w2, v1, v2, tau1, tau2, &b1, &b2);
+    accelerations(m, q1 + half * w1, q2 + half * w2, v1, v2, tau1, tau2, &b1, &b2);
     double u1 = w1 + half * b1, u2 = w2 + half * b2;
-    accelerations(&m, q1 + half * v1, q2 + half * v2, u1, u2, tau1, tau2, &c1, &c2);
+    accelerations(m, q1 + half * v1, q2 + half * v2, u1, u2, tau1, tau2, &c1, &c2);
     double z1 = w1 + h * c1, z2 = w2 + h * c2;
-    accelerations(&m, q1 + h * u1, q2 + h * u2, z1, z2, tau1, tau2, &d1, &d2);
+    accelerations(m, q1 + h * u1, q2 + h * u2, z1, z2, tau1, tau2, &d1, &d2);
     q1 = q1 + h6 * (w1 + 2.0 * v1 + 2.0 * u1 + z1);
     q2 = q2 + h6 * (w2 + 2.0 * v2 + 2.0 * u2 + z2);
     w1 = w1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1);
@@ -170,8 +273,10 @@ static PyObject *step(PyObject *module, PyObject *const *args, Py_ssize_t nargs)
 }
 
 static PyMethodDef methods[] = {
+  {"model", (PyCFunction)(void (*)(void))model, METH_FASTCALL,
+   "model(constants) -> the plant model of step(), from {name: value} (kernel_constants)."},
   {"step", (PyCFunction)(void (*)(void))step, METH_FASTCALL,
-   "step(state, tau1, tau2, constants) -> state after one control period (RK4)."},
+   "step(state, tau1, tau2, model) -> state after one control period (RK4)."},
   {NULL, NULL, 0, NULL},
 };
 
@@ -183,10 +288,5 @@ static struct PyModuleDef module_def = {
 
 PyMODINIT_FUNC PyInit__rk4(void)
 {
-  PyObject *module = PyModule_Create(&module_def);
-  if (module != NULL && PyModule_AddIntConstant(module, "N_CONSTANTS", N_CONSTANTS) < 0) {
-    Py_DECREF(module);
-    return NULL;
-  }
-  return module;
+  return PyModule_Create(&module_def);
 }

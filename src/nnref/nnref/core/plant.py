@@ -11,7 +11,7 @@ from nnref.core.model import TwoLinkArm, TwoLinkParameters
 from nnref.core.schema import check, param, section
 from nnref.core.signals import Measurement
 from nnref.core.timing import period_param
-from nnref.core.wall import PROFILES, Wall
+from nnref.core.wall import Wall
 
 try:
     from nnref.core import _rk4
@@ -92,8 +92,9 @@ class Plant:
         self._h = config.period / config.substeps
         self._substeps = int(config.substeps)
         self._accelerations = _dynamics(self.arm, self.friction, self.wall)
-        self._constants = kernel_constants(self.arm, self.friction, self.wall, self._h,
-                                           self._substeps)
+        self._model = (_rk4.model(kernel_constants(self.arm, self.friction, self.wall, self._h,
+                                                   self._substeps))
+                       if self.kernel == 'c' else None)
         self._rng = np.random.default_rng(config.sensor.seed)
         self.reset()
 
@@ -128,7 +129,7 @@ class Plant:
         if not (math.isfinite(tau1) and math.isfinite(tau2)):
             raise ValueError(f'non-finite joint torque {tau!r}')
         if self.kernel == 'c':
-            self.state = _rk4.step(self.state, tau1, tau2, self._constants)
+            self.state = _rk4.step(self.state, tau1, tau2, self._model)
         else:
             self.state = self._rk4_python(tau1, tau2)
         self.applied_torque = (tau1, tau2)
@@ -183,31 +184,32 @@ class Plant:
 
 
 def kernel_constants(arm, friction, wall, h, substeps):
-    """Return the constants tuple of ``_rk4.step`` (its order: the enum in ``_rk4.c``)."""
+    """Return the named constants of ``_rk4.model``: {name: value} (the names of ``_rk4.c``)."""
     (b1, b2), (c1, c2) = friction.viscous, friction.coulomb
-    values = (arm.a1, arm.a2, arm.a3, arm.g1, arm.g2, arm.l1, arm.l2,
-              b1, b2, c1, c2, friction.velocity_scale,
-              PROFILES.index(wall.profile), wall.position, wall.stiffness, wall.slope,
-              wall.amplitude, wall.wavelength, h, substeps)
-    return tuple(float(v) for v in values)
+    constants = dict(a1=arm.a1, a2=arm.a2, a3=arm.a3, g1=arm.g1, g2=arm.g2, l1=arm.l1,
+                     l2=arm.l2, viscous1=b1, viscous2=b2, coulomb1=c1, coulomb2=c2,
+                     velocity_scale=friction.velocity_scale, position=wall.position,
+                     stiffness=wall.stiffness, slope=wall.slope, amplitude=wall.amplitude,
+                     wavelength=wall.wavelength, h=h)
+    return {**{name: float(v) for name, v in constants.items()}, 'profile': wall.profile,
+            'substeps': int(substeps)}
 
 
 def _dynamics(arm, friction, wall):
     """Return accelerations(q1, q2, qd1, qd2, tau1, tau2) -> (qdd1, qdd2) of eqs. (1)-(2).
 
     The hot path of ``Plant.step``: the arm's scalar kernels (``inertia_terms``,
-    ``bias_terms``, ``kinematics``), the friction torque and the wall's contact force
-    inlined, with their constants bound once and the shared sines and cosines computed once.
-    Every expression keeps the operation order of the kernels it inlines, so the result is
-    bit for bit that of composing them (tests/core compare the two).
+    ``bias_terms``, ``kinematics``) and the friction torque inlined, with their constants bound
+    once and the shared sines and cosines computed once; the contact force is the wall's own
+    ``contact_force`` (the contact law is written once). Every expression keeps the operation
+    order of the kernels it inlines, so the result is bit for bit that of composing them
+    (tests/core compare the two).
     """
     sin, cos, tanh = math.sin, math.cos, math.tanh
     k1, k2, k3, g1, g2 = arm.a1, arm.a2, arm.a3, arm.g1, arm.g2
     l1, l2 = arm.l1, arm.l2
     neg_l1, neg_l2 = -l1, -l2
     (b1, b2), (c1, c2), vs = friction.viscous, friction.coulomb, friction.velocity_scale
-    flat = wall.profile == 'flat'
-    position, stiffness = wall.position, wall.stiffness
     contact_force = wall.contact_force
 
     def accelerations(q1, q2, qd1, qd2, tau1, tau2):
@@ -222,12 +224,7 @@ def _dynamics(arm, friction, wall):
         j11 = neg_l1 * s1 - l2 * s12
         j12 = neg_l2 * s12
         j22 = l2 * c12
-        if flat:
-            gap = x - position
-            fx = stiffness * gap if gap > 0.0 else 0.0
-            fy = 0.0
-        else:
-            fx, fy = contact_force(x, l1 * s1 + l2 * s12)
+        fx, fy = contact_force(x, l1 * s1 + l2 * s12)
         r1 = (tau1 - (-a2s * (2.0 * qd1 * qd2 + qd2 * qd2) + g1 * cq1 + g2 * c12)
               - (b1 * qd1 + c1 * tanh(qd1 / vs)) - (j11 * fx + x * fy))
         r2 = (tau2 - (a2s * qd1 * qd1 + g2 * c12)

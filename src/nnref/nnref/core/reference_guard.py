@@ -129,6 +129,10 @@ class ReferenceGuard:
         """Return True if an accepted reference for step k is waiting (lockstep)."""
         return k in self._pending
 
+    def ready(self):
+        """Return True once ``select`` can give a reference: one was valid, or one is waiting."""
+        return self.last_valid is not None or bool(self._pending)
+
     def reject(self, reason):
         """Count a rejection by reason and return the reason."""
         self.rejections[reason] = self.rejections.get(reason, 0) + 1

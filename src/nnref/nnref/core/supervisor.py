@@ -80,7 +80,7 @@ class ControllerSupervisor:
 
     def ready(self):
         """Return True once a valid reference and target have been seen."""
-        return self.guard.last_valid is not None or bool(self.guard._pending)
+        return self.guard.ready()
 
     def step(self, k, q, qd, force, desired_force):
         """Return the torque of step k, or None while no valid reference/target exists yet.
@@ -94,8 +94,7 @@ class ControllerSupervisor:
             # this step; the watchdog does not count it as a reference miss.
             self.counters['measurements_rejected'] += 1
             self.events = []
-            return None if self.guard.last_valid is None and not self.guard._pending else (
-                0.0, 0.0)
+            return (0.0, 0.0) if self.guard.ready() else None
         try:
             return self._step(k, q, qd, force, target)
         except (ArithmeticError, ValueError):

@@ -62,7 +62,11 @@ class Wall:
                 self.amplitude * k * math.cos(k * y))
 
     def contact_force(self, x, y):
-        """Return the force (F_x, F_y) [N] the tool at (x, y) exerts on the wall."""
+        """Return the force (F_x, F_y) [N] the tool at (x, y) exerts on the wall.
+
+        The contact law, written once: the plant's dynamics call it, and its compiled twin is
+        ``contact_force`` in ``_rk4.c`` (the same operations in the same order).
+        """
         s, ds = self.surface(y)
         gap = x - s
         if gap <= 0.0:
