@@ -1,5 +1,5 @@
 # Reference compensator: network, the controller's published gains, training.
-# Generated from the configuration dataclasses (python -m nnref.nodes.config_files config/).
+# Generated from the configuration dataclasses (python -m nnref.nodes.graph.config_files config/).
 # Doubles are written with a decimal point (100.0): ROS 2 parameters are typed.
 compensator:
   ros__parameters:

@@ -1,5 +1,5 @@
 # Sealed impedance controller: eq. (10) gains, nominal model, safety limits.
-# Generated from the configuration dataclasses (python -m nnref.nodes.config_files config/).
+# Generated from the configuration dataclasses (python -m nnref.nodes.graph.config_files config/).
 # Doubles are written with a decimal point (100.0): ROS 2 parameters are typed.
 controller:
   ros__parameters:

@@ -1,5 +1,5 @@
 # Plant: the simulated two-link arm, its joint friction, the wall, the F/T sensor.
-# Generated from the configuration dataclasses (python -m nnref.nodes.config_files config/).
+# Generated from the configuration dataclasses (python -m nnref.nodes.graph.config_files config/).
 # Doubles are written with a decimal point (100.0): ROS 2 parameters are typed.
 plant:
   ros__parameters:

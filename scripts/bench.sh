@@ -16,8 +16,10 @@
 # Writes DIR (default bags/bench)/*.json, logs and bags; prints the table of
 # `python -m nnref.bench.report DIR`, whose last line is the BENCH line.
 set -euo pipefail
+# shellcheck source=scripts/lib/common.sh
+source "$(dirname "${BASH_SOURCE[0]}")/lib/common.sh"
+nnref_script bench
 
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 DURATION=5.0
 RT_DURATION=30
 REPEATS=5
@@ -26,15 +28,6 @@ RATES=(1000 2000 5000 10000 20000 40000)
 BURST_SECONDS=2
 OUTPUT=''
 RT_SCHED=fifo
-
-usage() {
-  sed -n '2,14p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
-}
-
-fail() {
-  echo "[bench] error: $*" >&2
-  exit 2
-}
 
 number() {
   [[ "$2" =~ ^[0-9]+([.][0-9]+)?$ ]] && awk "BEGIN{exit !($2 > 0)}" \
@@ -56,7 +49,7 @@ while (($#)); do
     --rt-sched)
       [[ $# -ge 2 && ( "$2" == fifo || "$2" == other ) ]] || fail '--rt-sched needs fifo or other'
       RT_SCHED="$2"; shift 2 ;;
-    -h|--help) usage; exit 0 ;;
+    -h|--help) nnref_usage; exit 0 ;;
     *) fail "unknown option '$1' (see --help)" ;;
   esac
 done
@@ -66,17 +59,9 @@ number --rt-duration "$RT_DURATION"
 DURATION="$(awk "BEGIN{printf \"%.3f\", $DURATION}")"
 RT_DURATION="$(awk "BEGIN{printf \"%.3f\", $RT_DURATION}")"
 
-"$ROOT/scripts/setup.sh" >"${TMPDIR:-/tmp}/nnref-setup.log" 2>&1 || {
-  cat "${TMPDIR:-/tmp}/nnref-setup.log" >&2
-  fail 'scripts/setup.sh failed (output above)'
-}
-# shellcheck source=scripts/env.sh
-source "$ROOT/scripts/env.sh"
-# shellcheck source=scripts/lib/graph.sh
-source "$ROOT/scripts/lib/graph.sh"
-cd "$ROOT"
+nnref_prepare
 
-OUT="${OUTPUT:-$ROOT/bags/bench}"
+OUT="${OUTPUT:-$NNREF_REPO/bags/bench}"
 mkdir -p "$OUT/logs" 2>/dev/null || fail "cannot create output directory $OUT"
 OUT="$(cd "$OUT" && pwd)"
 rm -f "$OUT"/*.json "$OUT"/memory.txt "$OUT"/*.mcap "$OUT"/probe.txt
@@ -150,15 +135,15 @@ timeout 600 python -m nnref.bench.graph_bench --duration "$DURATION" \
   || { tail -n 20 "$OUT/logs/graph.txt" >&2; fail 'in-process graph benchmark failed'; }
 
 echo "[bench] multi-process lockstep graph (${DURATION} s sim), without the recorder"
-nnref_start_scenario compensated lockstep "$OUT/logs/lockstep" '' 0 -p "duration:=$DURATION"
+nnref_start_graph "$OUT/logs/lockstep" --scenario compensated -- -p "duration:=$DURATION"
 wait_plant "$((60 + ${DURATION%.*} * 20))" lockstep || fail 'multi-process lockstep run failed'
 stop_graph lockstep || fail 'multi-process lockstep run did not stop cleanly'
 python -m nnref.bench.process_bench span "$OUT/logs/lockstep/plant.log" \
   --output "$OUT/multiproc.json" >/dev/null
 
 echo "[bench] multi-process lockstep graph (${DURATION} s sim), with the recorder (as the demo)"
-nnref_start_scenario compensated lockstep "$OUT/logs/lockstep-recorded" "$OUT/lockstep.mcap" 0 \
-  -p "duration:=$DURATION"
+nnref_start_graph "$OUT/logs/lockstep-recorded" --scenario compensated \
+  --record "$OUT/lockstep.mcap" --overwrite -- -p "duration:=$DURATION"
 wait_plant "$((60 + ${DURATION%.*} * 20))" lockstep-recorded \
   || fail 'multi-process lockstep run (recorded) failed'
 stop_graph lockstep-recorded || fail 'multi-process lockstep run (recorded) did not stop cleanly'
@@ -186,8 +171,8 @@ nnref_spawn probe "$OUT/logs/realtime/probe.log" python -m nnref.bench.timing_pr
   --output "$OUT/probe.txt" --max-seconds "$((120 + ${RT_DURATION%.*}))"
 # The timing probe is a fifth /joint_states subscriber.
 STEAL0="$(python -m nnref.bench.machine steal)"
-nnref_start_scenario compensated realtime "$OUT/logs/realtime" "$OUT/realtime.mcap" 1 \
-  -p "duration:=$RT_DURATION"
+nnref_start_graph "$OUT/logs/realtime" --scenario compensated --timing realtime \
+  --record "$OUT/realtime.mcap" --overwrite --extra-subscribers 1 -- -p "duration:=$RT_DURATION"
 SCHED_LABEL=SCHED_OTHER
 if [[ "$RT_SCHED" == fifo ]]; then
   nnref_realtime_fifo "$OUT/logs/realtime/plant.log" "${FIFO_NODES[@]}" \

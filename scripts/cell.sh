@@ -3,79 +3,56 @@
 # `ros2 run` processes, like an industrial controller that cannot be opened. Put
 # scripts/compensator.sh in front of it (another shell), or run it --direct.
 #
-#   scripts/cell.sh [--scenario nominal|uncertain] [--duration S] [--direct] [--realtime]
+#   scripts/cell.sh [--scenario CELL] [--duration S] [--direct] [--realtime]
 #                   [--record FILE.mcap]
 #
+# CELL: a scenario without compensator (nominal, uncertain (default), unknown_model).
 # --duration 0 runs until Ctrl-C (default 5 s of sim time). --direct remaps the task onto the
 # controller's reference (no compensator). In lockstep the plant waits for the compensator
 # before its first step. Ctrl-C or SIGTERM stops every process this script started.
 set -euo pipefail
+# shellcheck source=scripts/lib/common.sh
+source "$(dirname "${BASH_SOURCE[0]}")/lib/common.sh"
+nnref_script cell
 
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 SCENARIO=uncertain
 DURATION=5.0
-DIRECT=0
+COMPENSATOR=yes
 TIMING=lockstep
-RECORD=''
-
-fail() {
-  echo "[cell] error: $*" >&2
-  exit 2
-}
+RECORD=()
 
 while (($#)); do
   case "$1" in
     --scenario)
-      [[ $# -ge 2 ]] || fail '--scenario needs a name: nominal or uncertain'
-      case "$2" in nominal|uncertain) SCENARIO="$2" ;; *) fail "unknown scenario '$2'" ;; esac
-      shift 2 ;;
+      [[ $# -ge 2 ]] || fail '--scenario needs the name of a cell, e.g. uncertain'
+      SCENARIO="$2"; shift 2 ;;
     --duration)
       [[ $# -ge 2 && "$2" =~ ^[0-9]+([.][0-9]+)?$ ]] || fail '--duration needs seconds >= 0'
       DURATION="$2"; shift 2 ;;
-    --direct) DIRECT=1; shift ;;
+    --direct) COMPENSATOR=no; shift ;;
     --realtime) TIMING=realtime; shift ;;
     --record)
       [[ $# -ge 2 ]] || fail '--record needs a file name'
-      RECORD="$(realpath -m -- "$2")"; shift 2 ;;
-    -h|--help) sed -n '2,11p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+      RECORD=(--record "$(realpath -m -- "$2")"); shift 2 ;;
+    -h|--help) nnref_usage; exit 0 ;;
     *) fail "unknown option '$1' (see --help)" ;;
   esac
 done
 
 [[ "$DURATION" == *.* ]] || DURATION="$DURATION.0"  # a ROS double parameter
-"$ROOT/scripts/setup.sh" >/dev/null || fail 'scripts/setup.sh failed'
-# shellcheck source=scripts/env.sh
-source "$ROOT/scripts/env.sh"
-# shellcheck source=scripts/lib/graph.sh
-source "$ROOT/scripts/lib/graph.sh"
-cd "$ROOT"
-LOGS="$ROOT/bags/logs/cell"
+nnref_prepare
+nnref_check_scenario "$SCENARIO" --cells
+LOGS="$NNREF_REPO/bags/logs/cell"
 mkdir -p "$LOGS"
 
 trap 'echo "[cell] stopping"; nnref_stop_all 10 || true; exit 130' INT TERM
 
-subscribers=3
-if [[ -n "$RECORD" ]]; then
-  nnref_start recorder "$LOGS/recorder.log" recorder --ros-args \
-    --params-file config/recorder.yaml -p "output:=$RECORD"
-  subscribers=$((subscribers + 1))
-fi
-mapfile -t ctrl_args < <(nnref_node_args controller "$SCENARIO" "$ROOT")
-mapfile -t traj_args < <(nnref_node_args trajectory "$SCENARIO" "$ROOT")
-mapfile -t plant_args < <(nnref_node_args plant "$SCENARIO" "$ROOT")
-nnref_start controller "$LOGS/controller.log" controller "${ctrl_args[@]}" -p "timing:=$TIMING"
-if ((DIRECT)); then
-  nnref_start trajectory "$LOGS/trajectory.log" trajectory "${traj_args[@]}" \
-    -p "timing:=$TIMING" -r /desired_trajectory:=/controller/reference_trajectory
-  subscribers=$((subscribers - 1))
-else
-  nnref_start trajectory "$LOGS/trajectory.log" trajectory "${traj_args[@]}" -p "timing:=$TIMING"
-fi
-nnref_start plant "$LOGS/plant.log" plant "${plant_args[@]}" -p "timing:=$TIMING" \
-  -p "duration:=$DURATION" -p "lockstep.wait_for_subscribers:=$subscribers" \
-  -p start_delay:=1.0
+nnref_start_graph "$LOGS" --scenario "$SCENARIO" --timing "$TIMING" \
+  --compensator "$COMPENSATOR" --start controller,trajectory,plant "${RECORD[@]}" \
+  -- -p "duration:=$DURATION"
 echo "[cell] $SCENARIO, $TIMING; logs in $LOGS"
-((DIRECT)) || echo '[cell] waiting for a compensator on /desired_trajectory (scripts/compensator.sh)'
+[[ "$COMPENSATOR" == no ]] \
+  || echo '[cell] waiting for a compensator on /desired_trajectory (scripts/compensator.sh)'
 
 # --duration 0 runs until Ctrl-C: no time limit on the wait.
 if ! nnref_wait_plant $((${DURATION%.*} > 0 ? 60 + ${DURATION%.*} * 20 : 1 << 40)); then

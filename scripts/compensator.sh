@@ -7,14 +7,12 @@
 #
 # Runs in the foreground until Ctrl-C or SIGTERM (then it saves the weights if --save).
 set -euo pipefail
+# shellcheck source=scripts/lib/common.sh
+source "$(dirname "${BASH_SOURCE[0]}")/lib/common.sh"
+nnref_script compensator
 
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 args=()
-
-fail() {
-  echo "[compensator] error: $*" >&2
-  exit 2
-}
+TIMING=lockstep
 
 while (($#)); do
   case "$1" in
@@ -28,15 +26,16 @@ while (($#)); do
     --save)
       [[ $# -ge 2 ]] || fail '--save needs a file name'
       args+=(-p "weights.save_path:=$(realpath -m -- "$2")"); shift 2 ;;
-    --realtime) args+=(-p timing:=realtime); shift ;;
-    -h|--help) sed -n '2,8p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --realtime) TIMING=realtime; shift ;;
+    -h|--help) nnref_usage; exit 0 ;;
     *) fail "unknown option '$1' (see --help)" ;;
   esac
 done
 
-"$ROOT/scripts/setup.sh" >/dev/null || fail 'scripts/setup.sh failed'
-# shellcheck source=scripts/env.sh
-source "$ROOT/scripts/env.sh"
-cd "$ROOT"
-exec ros2 run nnref compensator --ros-args --params-file config/compensator.yaml \
-  --params-file config/scenarios/compensated.yaml "${args[@]}"
+nnref_prepare
+launch="$(mktemp "${TMPDIR:-/tmp}/nnref-compensator.XXXXXX")"
+nnref_graph_args "$launch" --scenario compensated --timing "$TIMING" --start compensator
+mapfile -d "" -t words <"$launch"
+rm -f "$launch"
+# words: compensator, its arguments, the empty field that ends them
+exec ros2 run nnref "${words[@]:0:${#words[@]}-1}" "${args[@]}"

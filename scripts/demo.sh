@@ -1,38 +1,32 @@
 #!/usr/bin/env bash
 # The nnref demo: the paper reproduced end to end, launch-free.
 #
-# Sets up on first use (scripts/setup.sh). Then, for each scenario (nominal, uncertain,
-# compensated), starts recorder, controller, trajectory, (compensator) and plant as separate
-# `ros2 run` processes in sim-time lockstep, waits for the run to finish, stops every process
-# it started and checks that each exited cleanly. Finally it analyses the bags: a side-by-side
-# metrics table and the paper's figures.
+# Sets up on first use (scripts/setup.sh). Then, for each scenario (the paper's three by
+# default: nominal, uncertain, compensated), starts recorder, controller, trajectory,
+# (compensator) and plant as separate `ros2 run` processes in sim-time lockstep, waits for the
+# run to finish, stops every process it started and checks that each exited cleanly. Finally
+# it analyses the bags: a side-by-side metrics table and the paper's figures.
 #
 #   scripts/demo.sh [--duration S] [--scenario NAME] [--realtime [--fifo]] [--output DIR]
 #                   [--publish]
 #
-# --realtime runs the 200 Hz wall-clock mode instead of lockstep; --fifo then moves plant,
-# controller, compensator and trajectory to SCHED_FIFO once they are up (needs CAP_SYS_NICE).
+# --scenario runs one scenario (any preset of nnref.core.scenarios). --realtime runs the
+# 200 Hz wall-clock mode instead of lockstep; --fifo then moves plant, controller, compensator
+# and trajectory to SCHED_FIFO once they are up (needs CAP_SYS_NICE).
 # Writes bags/<scenario>.mcap, bags/figures/*.png, bags/results.md, bags/metrics.json and the
 # logs of every process under bags/logs/<scenario>/ (--output DIR instead of bags/). --publish
 # also copies the figures to docs/figures/ and the table into README.md (results markers).
 set -euo pipefail
+# shellcheck source=scripts/lib/common.sh
+source "$(dirname "${BASH_SOURCE[0]}")/lib/common.sh"
+nnref_script demo
 
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-SCENARIOS=(nominal uncertain compensated)
+SCENARIO=''
 DURATION=5.0
 TIMING=lockstep
 FIFO=0
 PUBLISH=0
 OUTPUT=''
-
-usage() {
-  sed -n '2,17p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
-}
-
-fail() {
-  echo "[demo] error: $*" >&2
-  exit 2
-}
 
 while (($#)); do
   case "$1" in
@@ -40,26 +34,22 @@ while (($#)); do
       [[ $# -ge 2 ]] || fail '--duration needs a value in seconds'
       DURATION="$2"; shift 2 ;;
     --scenario)
-      [[ $# -ge 2 ]] || fail '--scenario needs a name: nominal, uncertain or compensated'
-      case "$2" in
-        nominal|uncertain|compensated) SCENARIOS=("$2") ;;
-        *) fail "unknown scenario '$2' (nominal, uncertain or compensated)" ;;
-      esac
-      shift 2 ;;
+      [[ $# -ge 2 ]] || fail '--scenario needs a name, e.g. compensated'
+      SCENARIO="$2"; shift 2 ;;
     --realtime) TIMING=realtime; shift ;;
     --fifo) FIFO=1; shift ;;
     --publish) PUBLISH=1; shift ;;
     --output)
       [[ $# -ge 2 ]] || fail '--output needs a directory'
       OUTPUT="$(realpath -m -- "$2")"; shift 2 ;;
-    -h|--help) usage; exit 0 ;;
+    -h|--help) nnref_usage; exit 0 ;;
     *) fail "unknown option '$1' (see --help)" ;;
   esac
 done
 if ! [[ "$DURATION" =~ ^[0-9]+([.][0-9]+)?$ ]] || ! awk "BEGIN{exit !($DURATION >= 0.005)}"; then
   fail "--duration must be a positive number of seconds (at least one 0.005 s step), got '$DURATION'"
 fi
-if ((PUBLISH)) && [[ ${#SCENARIOS[@]} -ne 3 || "$TIMING" != lockstep ]]; then
+if ((PUBLISH)) && [[ -n "$SCENARIO" || "$TIMING" != lockstep ]]; then
   fail '--publish needs all three scenarios in lockstep'
 fi
 if ((FIFO)) && [[ "$TIMING" != realtime ]]; then
@@ -67,20 +57,18 @@ if ((FIFO)) && [[ "$TIMING" != realtime ]]; then
 fi
 
 [[ "$DURATION" == *.* ]] || DURATION="$DURATION.0"  # a ROS double parameter
-"$ROOT/scripts/setup.sh" >"${TMPDIR:-/tmp}/nnref-setup.log" 2>&1 || {
-  cat "${TMPDIR:-/tmp}/nnref-setup.log" >&2
-  fail 'scripts/setup.sh failed (output above)'
-}
-# shellcheck source=scripts/env.sh
-source "$ROOT/scripts/env.sh"
-# shellcheck source=scripts/lib/graph.sh
-source "$ROOT/scripts/lib/graph.sh"
-cd "$ROOT"
+nnref_prepare
+if [[ -n "$SCENARIO" ]]; then
+  nnref_check_scenario "$SCENARIO"
+  SCENARIOS=("$SCENARIO")
+else
+  mapfile -t SCENARIOS < <(python -m nnref.nodes.graph.spec scenarios --demo)
+fi
 if ((FIFO)) && ! nnref_fifo_available; then
   fail '--fifo: this user may not use SCHED_FIFO (needs CAP_SYS_NICE, e.g. root or rtprio)'
 fi
 
-BAGS="${OUTPUT:-$ROOT/bags}"
+BAGS="${OUTPUT:-$NNREF_REPO/bags}"
 mkdir -p "$BAGS/logs" "$BAGS/figures" 2>/dev/null || fail "cannot create output directory $BAGS"
 BAGS="$(cd "$BAGS" && pwd)"
 
@@ -101,8 +89,8 @@ show_progress() {
 run_scenario() {
   local scenario="$1" logs="$BAGS/logs/$1" start=$SECONDS
   rm -rf "$logs"
-  nnref_start_scenario "$scenario" "$TIMING" "$logs" "$BAGS/$scenario.mcap" 0 \
-    -p "duration:=$DURATION" -p progress_period:=0.5
+  nnref_start_graph "$logs" --scenario "$scenario" --timing "$TIMING" \
+    --record "$BAGS/$scenario.mcap" --overwrite -- -p "duration:=$DURATION" -p progress_period:=0.5
   if ((FIFO)) && ! nnref_realtime_fifo "$logs/plant.log"; then
     echo "[demo] error: '$scenario': could not move the graph to SCHED_FIFO" >&2
     nnref_stop_all 5 >&2 || true
@@ -147,7 +135,7 @@ ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --figures "$BAGS/figures" \
 ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --json >"$BAGS/metrics.json"
 
 if ((PUBLISH)); then
-  python "$ROOT/scripts/lib/publish_results.py" "$BAGS" "$ROOT"
+  python "$NNREF_REPO/scripts/lib/publish_results.py" "$BAGS" "$NNREF_REPO"
 fi
 echo
 echo "[demo] bags:    ${bags[*]}"

@@ -62,52 +62,41 @@ nnref_realtime_fifo() {
   nnref_set_fifo "$@"
 }
 
-# nnref_node_args NODE SCENARIO: the --ros-args of NODE for SCENARIO (node file + overlays).
-nnref_node_args() {
-  local node="$1" scenario="$2" root="$3"
-  local args=(--ros-args --params-file "$root/config/$node.yaml")
-  case "$scenario" in
-    nominal|uncertain|unknown_model) args+=(--params-file "$root/config/scenarios/$scenario.yaml") ;;
-    compensated) args+=(--params-file "$root/config/scenarios/uncertain.yaml"
-                        --params-file "$root/config/scenarios/compensated.yaml") ;;
-    unknown_model_compensated) args+=(--params-file "$root/config/scenarios/unknown_model.yaml"
-                                      --params-file "$root/config/scenarios/compensated.yaml") ;;
-    *) echo "unknown scenario $scenario" >&2; return 2 ;;
-  esac
-  printf '%s\n' "${args[@]}"
+# nnref_graph_args FILE SPEC_OPTION...: write to FILE the nodes of the graph and their
+# arguments, as `python -m nnref.nodes.graph.spec launch SPEC_OPTION...` gives them (the one
+# place that knows which nodes run, their parameter files, remaps and start counts): per node
+# its name and its arguments, each ended by a NUL byte, the node by an empty field. Fails with
+# the spec's one-line error.
+nnref_graph_args() {
+  local file="$1"
+  shift
+  python -m nnref.nodes.graph.spec launch "$@" >"$file"
 }
 
-# nnref_start_scenario SCENARIO TIMING LOGDIR BAG EXTRA [PLANT_ARGS...]: the graph of SCENARIO
-# as separate processes: recorder (to BAG; none when BAG is empty), controller, compensator (compensated only), trajectory
-# (remapped onto the controller's reference when there is no compensator), then the plant, which
-# in lockstep waits for every /joint_states subscriber (EXTRA more than the graph's own) and then
-# 1 s for the other endpoints to match. Run from the repository root.
-nnref_start_scenario() {
-  local scenario="$1" timing="$2" logs="$3" bag="$4" extra="$5" subscribers=3 node
-  local args=()
-  shift 5
+# nnref_start_graph LOGDIR SPEC_OPTION... [-- PLANT_ARG...]: start the nodes of
+# nnref_graph_args SPEC_OPTION..., in its order (the plant last, with the PLANT_ARGs), each
+# with its log LOGDIR/NAME.log; the arguments are kept in LOGDIR/graph.args. Run from the
+# repository root.
+nnref_start_graph() {
+  local logs="$1" spec=() words=() cmd=() word
+  shift
+  while (($#)) && [[ "$1" != -- ]]; do
+    spec+=("$1")
+    shift
+  done
+  (($#)) && shift
   mkdir -p "$logs"
-  if [[ -n "$bag" ]]; then
-    nnref_start recorder "$logs/recorder.log" recorder --ros-args \
-      --params-file config/recorder.yaml -p "output:=$bag" -p overwrite:=true
-  else
-    subscribers=2
-  fi
-  for node in controller compensator trajectory; do
-    if [[ "$node" == compensator && "$scenario" != *compensated ]]; then
+  nnref_graph_args "$logs/graph.args" "${spec[@]}" || return 2
+  mapfile -d '' -t words <"$logs/graph.args"
+  for word in "${words[@]}"; do
+    if [[ -n "$word" ]]; then
+      cmd+=("$word")
       continue
     fi
-    mapfile -t args < <(nnref_node_args "$node" "$scenario" "$PWD")
-    args+=(-p "timing:=$timing")
-    if [[ "$node" == trajectory && "$scenario" != *compensated ]]; then
-      args+=(-r /desired_trajectory:=/controller/reference_trajectory)
-    fi
-    nnref_start "$node" "$logs/$node.log" "$node" "${args[@]}"
+    [[ "${cmd[0]}" == plant ]] && cmd+=("$@")
+    nnref_start "${cmd[0]}" "$logs/${cmd[0]}.log" "${cmd[@]}"
+    cmd=()
   done
-  [[ "$scenario" == *compensated ]] && subscribers=$((subscribers + 1))
-  mapfile -t args < <(nnref_node_args plant "$scenario" "$PWD")
-  nnref_start plant "$logs/plant.log" plant "${args[@]}" -p "timing:=$timing" \
-    -p "lockstep.wait_for_subscribers:=$((subscribers + extra))" -p start_delay:=1.0 "$@"
 }
 
 # nnref_wait_plant LIMIT [HOOK]: wait at most LIMIT s for the plant to exit, calling

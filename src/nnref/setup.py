@@ -12,7 +12,7 @@ EXECUTABLES = {
     'trajectory': 'nnref.nodes.trajectory_node:main',
     'compensator': 'nnref.nodes.compensator_node:main',
     'recorder': 'nnref.nodes.recorder_node:main',
-    'graph': 'nnref.nodes.graph:main',
+    'graph': 'nnref.nodes.graph.in_process:main',
     'analyze': 'nnref.analysis.cli:main',
 }
 

@@ -7,7 +7,7 @@ import numpy as np
 
 from nnref.bench import core_bench, machine, messaging_floor, process_bench, report
 from nnref.core.network import NetworkConfig, NeuralNetwork
-from nnref.nodes.graph import run_graph
+from nnref.nodes.graph.in_process import run_graph
 
 
 def test_numpy_network_matches_the_scalar_network():

@@ -12,15 +12,15 @@ def test_a_stall_does_not_count_as_waiting_for_the_reference(ros_context):
         node.wall_now = lambda: clock[0]
         calls = []
 
-        def try_step(k, timed_out=False, duplicate=False):
-            if timed_out:
+        def retry(k):
+            if node._timed_out:
                 calls.append(k)
-        node._try_step = try_step
-        node._waiting_since = (5, 0.0, clock[0])
+        node.join.retry = retry
+        node._waiting = (5, 0.0, clock[0])
         clock[0] += 1.0  # the process (or the whole machine) did not run for a second
         node._check_timeout()
         assert calls == []
-        assert node._waiting_since[1] == controller_node.WAIT_CREDIT
+        assert node._waiting[1] == controller_node.WAIT_CREDIT
         checks = 0
         while not calls and checks < 1000:
             clock[0] += 0.002

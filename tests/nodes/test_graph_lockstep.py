@@ -5,7 +5,7 @@ import pytest
 
 from nnref.core.scenarios import scenario, SCENARIO_NAMES
 from nnref.core.simulation import simulate
-from nnref.nodes.graph import run_graph
+from nnref.nodes.graph.in_process import run_graph
 
 FIELDS = ('t', 'q', 'qd', 'force', 'tool', 'desired', 'reference', 'desired_force', 'tau',
           'phi')

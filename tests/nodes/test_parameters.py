@@ -4,38 +4,53 @@ import os
 
 import pytest
 from rclpy.parameter import Parameter
+import yaml
 
 from nnref.core.compensator import CompensatorConfig
 from nnref.core.scenarios import scenario
 from nnref.nodes.compensator_node import CompensatorNode
-from nnref.nodes.config_files import files, node_leaves
 from nnref.nodes.controller_node import ControllerNode
-from nnref.nodes.param_files import (
-    config_dir,
-    load_param_files,
-    node_param_files,
-    overrides_for,
-)
-from nnref.nodes.parameters import ConfigurationError
+from nnref.nodes.graph.config_files import files, node_leaves
+from nnref.nodes.graph.in_process import run_graph
+from nnref.nodes.graph.spec import config_dir, node_param_files
 from nnref.nodes.plant_node import PlantNode
+from nnref.nodes.recorder_node import RecorderNode
+from nnref.nodes.runtime.parameters import ConfigurationError
 from nnref.nodes.trajectory_node import TrajectoryNode
 
 NODES = {'plant': PlantNode, 'controller': ControllerNode, 'trajectory': TrajectoryNode,
          'compensator': CompensatorNode}
 
 
-def _build(ros_context, name, overrides):
-    node = NODES[name](context=ros_context, parameter_overrides=overrides)
+def _build(ros_context, name, files=()):
+    """Build node ``name`` from parameter files, read by rclpy as in a process."""
+    args = ['--ros-args'] + [a for f in files for a in ('--params-file', f)]
+    node = NODES[name](context=ros_context, cli_args=args, use_global_arguments=False)
     config = node.config
     node.destroy_node()
     return config
+
+
+def _flat(tree, prefix=''):
+    out = {}
+    for key, value in tree.items():
+        out.update(_flat(value, f'{prefix}{key}.') if isinstance(value, dict)
+                   else {prefix + key: value})
+    return out
+
+
+def _file_parameters(path):
+    """Return {node: {dotted name: value}} of a parameter file (the test's own reading)."""
+    with open(path, encoding='utf-8') as f:
+        data = yaml.safe_load(f)
+    return {node: _flat(section['ros__parameters']) for node, section in data.items()}
 
 
 def test_config_files_are_what_the_dataclasses_declare():
     """config/<node>.yaml equal what the schema writes (descriptions, units, defaults).
 
     A field added to a configuration dataclass without regenerating the files fails here
-    (python -m nnref.nodes.config_files config/).
+    (python -m nnref.nodes.graph.config_files config/).
     """
     for name, text in files().items():
         with open(os.path.join(config_dir(), name), encoding='utf-8') as f:
@@ -45,10 +60,19 @@ def test_config_files_are_what_the_dataclasses_declare():
 @pytest.mark.parametrize('name', sorted(NODES))
 def test_node_files_load_and_equal_core_defaults(ros_context, name):
     """The node's file sets every parameter it declares, to the core's defaults."""
-    merged = load_param_files([os.path.join(config_dir(), f'{name}.yaml')])
-    overrides = overrides_for(name, merged)
-    assert {p.name for p in overrides} == {leaf.name for leaf in node_leaves(NODES[name])}
-    assert _build(ros_context, name, overrides) == _build(ros_context, name, [])
+    path = os.path.join(config_dir(), f'{name}.yaml')
+    given = _file_parameters(path)[name]
+    assert set(given) == {leaf.name for leaf in node_leaves(NODES[name])}
+    assert _build(ros_context, name, [path]) == _build(ros_context, name)
+
+
+def test_recorder_file_declares_the_recorder_parameters():
+    """config/recorder.yaml lists exactly the recorder's parameters, at their defaults."""
+    given = _file_parameters(os.path.join(config_dir(), 'recorder.yaml'))['recorder']
+    leaves = node_leaves(RecorderNode)
+    assert set(given) == {leaf.name for leaf in leaves}
+    assert all(given[leaf.name] in (leaf.default, list(leaf.default) if isinstance(
+        leaf.default, tuple) else leaf.default) for leaf in leaves)
 
 
 @pytest.mark.parametrize('scenario_name', ['nominal', 'uncertain', 'compensated',
@@ -60,8 +84,8 @@ def test_scenario_files_equal_core_presets(ros_context, scenario_name):
                 'trajectory': preset.task, 'compensator': preset.compensator}
     for name, config in expected.items():
         if config is not None:
-            merged = load_param_files(node_param_files(name, scenario_name))
-            assert _build(ros_context, name, overrides_for(name, merged)) == config, name
+            built = _build(ros_context, name, node_param_files(name, scenario_name))
+            assert built == config, name
 
 
 def test_uncertain_and_compensated_share_the_controller_file():
@@ -71,8 +95,8 @@ def test_uncertain_and_compensated_share_the_controller_file():
         unc = node_param_files('controller', cell)
         comp = node_param_files('controller', compensated)
         assert comp[:len(unc)] == unc
-        merged_comp_only = load_param_files(comp[len(unc):])
-        assert 'controller' not in merged_comp_only and 'plant' not in merged_comp_only
+        for path in comp[len(unc):]:
+            assert set(_file_parameters(path)) == {'compensator'}
 
 
 @pytest.mark.parametrize('name', sorted(NODES))
@@ -121,15 +145,20 @@ def test_weights_warm_start_file_errors_are_clear(ros_context, tmp_path):
 
 
 def test_bad_parameter_files_are_reported(tmp_path):
-    """A missing file, broken YAML and a file without ros__parameters are one-line errors."""
+    """A missing file, broken YAML, a misspelt parameter: one line from the in-process graph.
+
+    The in-process graph hands its files to rclpy as the processes do (one reader).
+    """
     broken = tmp_path / 'broken.yaml'
     broken.write_text('plant: [unclosed\n')
-    flat = tmp_path / 'flat.yaml'
-    flat.write_text('plant:\n  period: 0.005\n')
-    for path, expected in ((tmp_path / 'none.yaml', 'cannot read parameter file'),
-                           (broken, 'is not valid YAML'), (flat, 'has no ros__parameters')):
-        with pytest.raises(ConfigurationError, match=expected):
-            load_param_files([str(path)])
+    typo = tmp_path / 'typo.yaml'
+    typo.write_text('plant:\n  ros__parameters:\n    wall:\n      stifness: 1.0\n')
+    for path, expected in ((tmp_path / 'none.yaml', 'Error opening YAML file'),
+                           (broken, "Couldn't parse params file"),
+                           (typo, 'unknown parameter wall.stifness')):
+        with pytest.raises(ConfigurationError, match=expected) as info:
+            run_graph('nominal', 0.05, param_files=[str(path)], timeout=30.0)
+        assert '\n' not in str(info.value)
 
 
 def test_default_compensator_is_the_papers_network():

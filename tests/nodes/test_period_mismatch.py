@@ -3,7 +3,7 @@
 from builtin_interfaces.msg import Time
 
 from nnref.nodes.controller_node import ControllerNode
-from nnref.nodes.graph import run_graph
+from nnref.nodes.graph.in_process import run_graph
 
 
 def test_plant_with_a_longer_period_is_reported_as_step_gaps():

@@ -6,7 +6,7 @@ import numpy as np
 
 from nnref.core.scenarios import scenario
 from nnref.core.simulation import ClosedLoop
-from nnref.nodes.graph import run_graph
+from nnref.nodes.graph.in_process import run_graph
 
 
 def test_save_then_warm_start_continues_from_the_saved_weights(tmp_path):

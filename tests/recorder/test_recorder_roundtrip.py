@@ -29,8 +29,7 @@ def _record(ros_context, executor, path, n_steps, **config_overrides):
     from rclpy.parameter import Parameter
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    from nnref.nodes.recorder_config import RecorderConfig
-    from nnref.nodes.recorder_node import RecorderNode
+    from nnref.nodes.recorder_node import RecorderConfig, RecorderNode
 
     config = RecorderConfig(output=str(path), topics=tuple(TOPIC_TYPES), **config_overrides)
     recorder = RecorderNode(config, context=ros_context, parameter_overrides=[
@@ -157,8 +156,7 @@ def test_effort_only_joint_state_is_exact_cdr(recorded):
 
 def test_refuses_to_overwrite(ros_context, tmp_path):
     """An existing file is kept unless overwrite is set."""
-    from nnref.nodes.recorder_config import RecorderConfig
-    from nnref.nodes.recorder_node import RecorderError, RecorderNode
+    from nnref.nodes.recorder_node import RecorderConfig, RecorderError, RecorderNode
 
     path = tmp_path / 'exists.mcap'
     path.write_bytes(b'precious')
@@ -177,8 +175,7 @@ def test_topic_outside_the_interface(ros_context, events_executor, tmp_path):
     from rclpy.node import Node
     from std_msgs.msg import String
 
-    from nnref.nodes.recorder_config import RecorderConfig
-    from nnref.nodes.recorder_node import RecorderNode
+    from nnref.nodes.recorder_node import RecorderConfig, RecorderNode
 
     path = tmp_path / 'extra.mcap'
     recorder = RecorderNode(RecorderConfig(output=str(path), topics=('extra_topic',)),
@@ -201,3 +198,58 @@ def test_topic_outside_the_interface(ros_context, events_executor, tmp_path):
     messages = list(read_ros2_messages(str(path)))
     assert [m.ros_msg.data for m in messages] == ['a', 'b', 'c']
     assert messages[0].schema.name == 'std_msgs/msg/String'
+
+
+def test_recorder_joins_the_step_clock_only_once_the_graph_is_heard(ros_context,
+                                                                    events_executor,
+                                                                    tmp_path):
+    """With wait_for_topics, /joint_states is subscribed once each topic has a publisher.
+
+    A lockstep plant starts when its /joint_states subscribers are there: so it cannot start
+    before the recorder hears every publisher, and the bag loses nothing at the start.
+    """
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from nnref.nodes.interface.qos import STEP_QOS
+    from nnref.nodes.recorder_node import RecorderConfig, RecorderNode
+
+    command = '/controller/joint_command'
+    recorder = RecorderNode(RecorderConfig(output=str(tmp_path / 'gate.mcap'),
+                                           topics=('/joint_states', command),
+                                           wait_for_topics=(command,)), context=ros_context)
+    plant = Node('gate_plant', context=ros_context)
+    joint_states = plant.create_publisher(JointState, '/joint_states', STEP_QOS)
+    events_executor.add_node(recorder)
+    events_executor.add_node(plant)
+    try:
+        deadline = time.monotonic() + 1.0
+        while time.monotonic() < deadline:
+            events_executor.spin_once(timeout_sec=0.05)
+            assert joint_states.get_subscription_count() == 0, 'subscribed before the gate'
+        controller = plant.create_publisher(JointState, command, STEP_QOS)
+        _spin_until(events_executor, lambda: joint_states.get_subscription_count() == 1
+                    and controller.get_subscription_count() == 1, 20.0)
+        for k in range(5):
+            msg = JointState(name=['joint1', 'joint2'], position=[0.0, 0.0])
+            msg.header.stamp.nanosec = STEP_NS * k
+            joint_states.publish(msg)
+            controller.publish(msg)
+        _spin_until(events_executor, lambda: recorder.counts == {'/joint_states': 5,
+                                                                 command: 5}, 20.0)
+    finally:
+        events_executor.remove_node(plant)
+        events_executor.remove_node(recorder)
+        plant.destroy_node()
+        recorder.destroy_node()
+
+
+def test_recorder_refuses_to_wait_for_a_topic_it_does_not_record(ros_context, tmp_path):
+    from rclpy.parameter import Parameter
+
+    from nnref.nodes.recorder_node import RecorderError, RecorderNode
+
+    with pytest.raises(RecorderError, match='wait_for_topics names /elsewhere, not recorded'):
+        RecorderNode(context=ros_context, parameter_overrides=[
+            Parameter('output', value=str(tmp_path / 'x.mcap')),
+            Parameter('wait_for_topics', value=['/elsewhere'])])

@@ -5,26 +5,26 @@ import signal as signals
 import subprocess
 import time
 
-from nnref.nodes.param_files import node_param_files
+from nnref.nodes.graph.spec import graph
 
-CONFIG = os.path.join(os.path.dirname(__file__), '..', '..', 'config')
-REMAP_TRAJECTORY = ['-r', '/desired_trajectory:=/controller/reference_trajectory']
+CONFIG = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..', 'config'))
 
 
-def recorder_args(output, *extra):
-    """Return the `ros2 run nnref recorder` command line writing to ``output``."""
-    return ['ros2', 'run', 'nnref', 'recorder', '--ros-args', '--params-file',
-            os.path.abspath(os.path.join(CONFIG, 'recorder.yaml')), '-p', f'output:={output}',
-            *extra]
+def recorder_args(output, scenario='compensated'):
+    """Return the `ros2 run nnref recorder` command line of ``scenario``'s graph (scripts')."""
+    run = graph(scenario, record=str(output), start=(), directory=CONFIG).run('recorder')
+    return ['ros2', 'run', 'nnref', 'recorder', *run.ros_args()]
 
 
 def node_args(name, scenario, *extra):
-    """Return the `ros2 run nnref <name>` command line with the node's and scenario's files."""
-    files = node_param_files(name, scenario, CONFIG)
-    args = ['ros2', 'run', 'nnref', name, '--ros-args']
-    for f in files:
-        args += ['--params-file', os.path.abspath(f)]
-    return args + list(extra)
+    """Return the `ros2 run nnref <name>` command line of the scripts' graph, then ``extra``.
+
+    Without a compensator the trajectory is remapped; the plant's arguments count the
+    graph's subscribers without a recorder (a test that records says so in ``extra``: later
+    arguments win).
+    """
+    run = graph(scenario, start=[name], directory=CONFIG).run(name)
+    return ['ros2', 'run', 'nnref', name, *run.ros_args(), *extra]
 
 
 class Processes:

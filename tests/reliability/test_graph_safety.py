@@ -11,7 +11,7 @@ from nnref.core.protective_stop import ProtectiveStopConfig
 from nnref.core.scenarios import scenario
 from nnref.core.simulation import simulate
 from nnref.core.supervisor import SafetyConfig
-from nnref.nodes.graph import run_graph
+from nnref.nodes.graph.in_process import run_graph
 
 FIELDS = ('q', 'qd', 'force', 'tau', 'phi')
 

@@ -5,14 +5,14 @@ import signal
 import time
 
 import numpy as np
-from processes import node_args, Processes, recorder_args, REMAP_TRAJECTORY
+from processes import node_args, Processes, recorder_args
 import pytest
 
 from nnref.analysis.reader import read_bag
 from nnref.core.controller import ControllerConfig
 from nnref.core.protective_stop import ProtectiveStopConfig
 from nnref.core.reference_guard import ReferenceGuardConfig
-from nnref.nodes.interface import StepClock
+from nnref.nodes.interface.messages import StepClock
 
 STEPS = StepClock(0.005)
 N_MISSED = ReferenceGuardConfig().max_missed_steps
@@ -75,17 +75,17 @@ def test_sigkill_compensator_then_restart(procs, tmp_path):
     assert not bag.truncated
     n = 1000
     commands = bag.messages['/controller/joint_command']
-    # Every step commanded and recorded, through the fault (DDS discovery under load may
-    # let the recorder match the controller a few steps after the plant started).
+    # Every step commanded and recorded, through the fault, from the first one: the plant
+    # starts only once the recorder has matched every publisher (its wait_for_topics).
     steps = sorted({_k(m) for _, m in commands})
-    assert steps[0] < 50 and steps == list(range(steps[0], n))
+    assert steps == list(range(n))
     tau = np.array([m.effort for _, m in commands])
     assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= TORQUE_LIMIT)
     force = {_k(m): m.wrench.force.x for _, m in bag.messages['/ft_sensor/wrench']}
     assert sorted(force)[-1] == n - 1 and max(force.values()) < FORCE_LIMIT
     phi_steps = sorted({_k(m) for _, m in bag.messages['/compensator/correction']})
     gap = [k for a, b in zip(phi_steps, phi_steps[1:]) for k in range(a + 1, b)]
-    assert phi_steps[0] < 50 and phi_steps[-1] == n - 1 and len(gap) > N_MISSED
+    assert phi_steps[0] == 0 and phi_steps[-1] == n - 1 and len(gap) > N_MISSED
     last_before = gap[0] - 1
     final = _counters(_statuses(bag, 'controller')[-1][1])
     assert int(final['reference_lost_events']) == 1
@@ -124,7 +124,7 @@ def test_kill_and_restart_plant_then_controller(procs):
     """
     fast = ['-p', 'sensor_timeout:=0.5']
     procs.start('controller', node_args('controller', 'nominal', *fast))
-    procs.start('trajectory', node_args('trajectory', 'nominal', *REMAP_TRAJECTORY))
+    procs.start('trajectory', node_args('trajectory', 'nominal'))
     procs.start('plant', node_args('plant', 'nominal', '-p', 'duration:=30.0',
                                    '-p', 'lockstep.wait_for_subscribers:=2'))
     alive = ('controller', 'trajectory')
@@ -162,11 +162,11 @@ class _Hostile:
         from sensor_msgs.msg import JointState
         from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-        from nnref.nodes.interface import (
+        from nnref.nodes.interface.qos import STEP_QOS
+        from nnref.nodes.interface.topics import (
             JOINT_COMMAND,
             JOINT_STATES,
             REFERENCE_TRAJECTORY,
-            STEP_QOS,
             WRENCH,
         )
 
@@ -204,7 +204,7 @@ class _Hostile:
 
     def _on_step(self, msg):
         from nnref.core.signals import ReferencePoint
-        from nnref.nodes.interface import trajectory_msg
+        from nnref.nodes.interface.messages import trajectory_msg
 
         k = _k(msg)
         if k in self.done or k < 1:
@@ -249,7 +249,7 @@ def test_hostile_reference_publisher(procs):
     executor.add_node(hostile.node)
     try:
         procs.start('controller', node_args('controller', 'nominal'))
-        procs.start('trajectory', node_args('trajectory', 'nominal', *REMAP_TRAJECTORY))
+        procs.start('trajectory', node_args('trajectory', 'nominal'))
         deadline = time.monotonic() + 30.0
         while not hostile.matched():
             assert time.monotonic() < deadline, procs.log('controller')

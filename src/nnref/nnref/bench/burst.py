@@ -16,7 +16,9 @@ import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from nnref.nodes.interface import JOINT_NAMES, JOINT_STATES, STEP_QOS
+from nnref.nodes.interface.messages import JOINT_NAMES
+from nnref.nodes.interface.qos import STEP_QOS
+from nnref.nodes.interface.topics import JOINT_STATES
 
 
 def main(args=None):
@@ -45,7 +47,7 @@ def main(args=None):
         bursts = []
         for i, rate in enumerate(ns.rates):
             n = max(1, int(round(rate * ns.seconds)))
-            msg = JointState(name=JOINT_NAMES, position=[0.0, 0.0], velocity=[0.0, 0.0],
+            msg = JointState(name=list(JOINT_NAMES), position=[0.0, 0.0], velocity=[0.0, 0.0],
                              effort=[0.0, 0.0])
             start = time.monotonic()
             for k in range(n):

@@ -1,12 +1,12 @@
 """In-process lockstep graph: µs per step and real-time factor per executor.
 
 ``python -m nnref.bench.graph_bench --duration 5 --repeats 3 --output graph.json`` runs
-``nnref.nodes.graph.run_graph('compensated')`` (all nodes in one process, one executor) with
-SingleThreadedExecutor and EventsExecutor, interleaved, each with and without the probe that
-records what crosses the topics (``record=False``: plant, trajectory, compensator and controller
-alone). The time is ``GraphRun.wall_time``: from the first spin to the plant's last step.
-Interleaved with them: the messaging floor (``nnref.bench.messaging_floor``), the same topics
-exchanged by nodes that compute nothing, on EventsExecutor.
+``nnref.nodes.graph.in_process.run_graph('compensated')`` (all nodes in one process, one
+executor) with SingleThreadedExecutor and EventsExecutor, interleaved, each with and without the
+probe that records what crosses the topics (``record=False``: plant, trajectory, compensator and
+controller alone). The time is ``GraphRun.wall_time``: from the first spin to the plant's last
+step. Interleaved with them: the messaging floor (``nnref.bench.messaging_floor``), the same
+topics exchanged by nodes that compute nothing, on EventsExecutor.
 """
 
 import argparse
@@ -14,7 +14,7 @@ import sys
 
 from nnref.bench.core_bench import emit_json, summary
 from nnref.bench.messaging_floor import run_floor
-from nnref.nodes.graph import run_graph
+from nnref.nodes.graph.in_process import run_graph
 
 PERIOD = 0.005
 EXECUTORS = ('single', 'events')

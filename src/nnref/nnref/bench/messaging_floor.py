@@ -1,42 +1,46 @@
 """The messaging floor of the lockstep graph: the same topics, with nodes that compute nothing.
 
-Four nodes with the names, message types, QoS, subscriptions and sim-time (/clock) subscriptions
-of plant, trajectory, compensator and controller exchange the messages of one lockstep step,
-in the same order, but every callback only counts and re-publishes a message built once. What a
+The nodes of the graph's wiring (``interface.topics.ENDPOINTS``: plant, trajectory, compensator,
+controller), with their names, message types, QoS, subscriptions and sim-time (/clock)
+subscriptions, exchange the messages of one lockstep step in the same order, but every callback
+only counts and re-publishes a message built once. What a
 step costs here is what rclpy and the middleware cost for the graph's interface on this machine:
 the in-process graph cannot be faster than this, whatever its nodes compute.
 """
 
 import time
 
-from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 import rclpy
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
-from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from nnref.core.signals import ReferencePoint
-from nnref.nodes.interface import (
+from nnref.nodes.interface.messages import (
+    clock_msg,
+    correction_msg,
+    joint_command_msg,
+    joint_state_msg,
+    MESSAGE_TYPES,
+    StepClock,
+    target_wrench_msg,
+    trajectory_msg,
+    wrench_msg,
+)
+from nnref.nodes.interface.qos import STEP_QOS
+from nnref.nodes.interface.topics import (
     CLOCK,
     CORRECTION,
     DESIRED_TRAJECTORY,
+    ENDPOINTS,
     JOINT_COMMAND,
-    joint_command_msg,
-    joint_state_msg,
     JOINT_STATES,
     REFERENCE_TRAJECTORY,
-    STEP_QOS,
-    StepClock,
+    STEP_CLOCK,
     TARGET_WRENCH,
-    target_wrench_msg,
-    trajectory_msg,
     WRENCH,
-    wrench_msg,
 )
 
 PERIOD = 0.005
@@ -66,33 +70,34 @@ class _Relay(Node):
             publisher.publish(msg)
 
 
-def run_floor(steps=1000, timeout=60.0):
-    """Return the wall time [s] of ``steps`` lockstep steps through the no-op graph."""
-    stamp = StepClock(PERIOD).stamp(1)
+def sample_messages(stamp):
+    """Return {topic: a message of one step} for every step topic of the graph."""
     point = ReferencePoint(0.5, 0.0)
-    clock = ClockMsg()
-    clock.clock = stamp
+    return {CLOCK: clock_msg(stamp),
+            JOINT_STATES: joint_state_msg(stamp, (0.1, 0.2), (0.0, 0.0), (0.0, 0.0)),
+            WRENCH: wrench_msg(stamp, (20.0, 0.0)), TARGET_WRENCH: target_wrench_msg(stamp, 20.0),
+            DESIRED_TRAJECTORY: trajectory_msg(stamp, point),
+            CORRECTION: correction_msg(stamp, 0.0, 0.0),
+            REFERENCE_TRAJECTORY: trajectory_msg(stamp, point),
+            JOINT_COMMAND: joint_command_msg(stamp, (0.0, 0.0))}
+
+
+def run_floor(steps=1000, timeout=60.0):
+    """Return the wall time [s] of ``steps`` lockstep steps through the no-op graph.
+
+    The relays are the nodes of ``ENDPOINTS`` (the compensated graph), each with the
+    subscriptions and publishers (in order) the graph's node has.
+    """
+    messages = sample_messages(StepClock(PERIOD).stamp(1))
     context = Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     nodes = []
     try:
-        plant = _Relay('plant', [(JOINT_COMMAND, JointState)],
-                       [(CLOCK, clock), (JOINT_STATES, joint_state_msg(stamp, (0.1, 0.2),
-                                                                       (0.0, 0.0), (0.0, 0.0))),
-                        (WRENCH, wrench_msg(stamp, (20.0, 0.0)))], context)
-        nodes = [plant,
-                 _Relay('trajectory', [(JOINT_STATES, JointState)],
-                        [(TARGET_WRENCH, target_wrench_msg(stamp, 20.0)),
-                         (DESIRED_TRAJECTORY, trajectory_msg(stamp, point))], context),
-                 _Relay('compensator', [(JOINT_STATES, JointState), (WRENCH, WrenchStamped),
-                                        (DESIRED_TRAJECTORY, MultiDOFJointTrajectory),
-                                        (TARGET_WRENCH, WrenchStamped)],
-                        [(CORRECTION, Vector3Stamped()),
-                         (REFERENCE_TRAJECTORY, trajectory_msg(stamp, point))], context),
-                 _Relay('controller', [(JOINT_STATES, JointState), (WRENCH, WrenchStamped),
-                                       (REFERENCE_TRAJECTORY, MultiDOFJointTrajectory),
-                                       (TARGET_WRENCH, WrenchStamped)],
-                        [(JOINT_COMMAND, joint_command_msg(stamp, (0.0, 0.0)))], context)]
+        nodes = [_Relay(name, [(topic, MESSAGE_TYPES[topic]) for topic in ends.subscribes],
+                        [(topic, messages[topic]) for topic in ends.publishes], context)
+                 for name, ends in ENDPOINTS.items()]
+        plant = nodes[0]
+        clock_subscribers = sum(STEP_CLOCK in ends.subscribes for ends in ENDPOINTS.values())
         executor = EventsExecutor(context=context)
         for node in nodes:
             executor.add_node(node)
@@ -105,7 +110,8 @@ def run_floor(steps=1000, timeout=60.0):
                 fire()
         plant.fire = count_and_fire
         deadline = time.perf_counter() + timeout
-        while plant.count_subscribers(JOINT_STATES) < 3 and time.perf_counter() < deadline:
+        while (plant.count_subscribers(STEP_CLOCK) < clock_subscribers
+               and time.perf_counter() < deadline):
             executor.spin_once(timeout_sec=0.01)
         start = time.perf_counter()
         fire()

@@ -7,7 +7,7 @@ dataclass). From that one declaration come
 - the validation (``check``, called by each dataclass's ``__post_init__``): ranges, choices,
   lengths, finiteness, with a one-line ``ValueError`` naming the field;
 - the flat, dotted parameter names and their specifications (``leaves``), from which the ROS
-  layer derives its ``ParameterDescriptor``s (``nnref.nodes.parameters``);
+  layer derives its ``ParameterDescriptor``s (``nnref.nodes.runtime.parameters``);
 - the configuration object built from flat values (``build``) and changed along dotted paths
   (``replace_path``), which the study runner and the scenario factors use.
 

@@ -8,28 +8,25 @@ never talks to the controller in any other way.
 from dataclasses import dataclass
 import os
 
-from geometry_msgs.msg import Vector3Stamped, WrenchStamped
-from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import MultiDOFJointTrajectory
-
 from nnref.core.compensator import CompensatorConfig, ReferenceCompensator
 from nnref.core.schema import check, param, section
-from nnref.nodes.base import ERROR, NnrefNode, timing_param, WARN
-from nnref.nodes.interface import (
-    CORRECTION,
+from nnref.nodes.interface.messages import (
     correction_msg,
-    DESIRED_TRAJECTORY,
-    JOINT_STATES,
     measurement_from_msgs,
     reference_from_msg,
-    REFERENCE_TRAJECTORY,
-    STEP_QOS,
-    TARGET_WRENCH,
     trajectory_msg,
+)
+from nnref.nodes.interface.topics import (
+    CORRECTION,
+    DESIRED_TRAJECTORY,
+    JOINT_STATES,
+    REFERENCE_TRAJECTORY,
+    TARGET_WRENCH,
     WRENCH,
 )
-from nnref.nodes.launching import run_node
-from nnref.nodes.parameters import ConfigurationError
+from nnref.nodes.runtime.main import run_node
+from nnref.nodes.runtime.node import ERROR, NnrefNode, timing_param, WARN
+from nnref.nodes.runtime.parameters import ConfigurationError
 
 
 @dataclass(frozen=True)
@@ -68,6 +65,7 @@ class CompensatorNode(NnrefNode):
     compensator are reported in /diagnostics (counters, 'diverged' fault).
     """
 
+    NAME = 'compensator'
     CONFIG = CompensatorConfig
     OPTIONS = CompensatorOptions
 
@@ -75,7 +73,7 @@ class CompensatorNode(NnrefNode):
 
     def __init__(self, **kwargs):
         """Build the compensator from parameters; load warm-start weights if asked."""
-        super().__init__('compensator', **kwargs)
+        super().__init__(**kwargs)
         self.config, options = self.configure()
         self.compensator = ReferenceCompensator(self.config)
         self._save_path = options.weights.save_path
@@ -89,42 +87,20 @@ class CompensatorNode(NnrefNode):
             except ValueError as exc:
                 raise ConfigurationError(str(exc)) from None
             self.get_logger().info(f'warm start from {options.weights.load_path}')
-        self._ref_pub = self.create_publisher(MultiDOFJointTrajectory, REFERENCE_TRAJECTORY,
-                                              STEP_QOS)
-        self._phi_pub = self.create_publisher(Vector3Stamped, CORRECTION, STEP_QOS)
-        self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, STEP_QOS)
-        self.create_subscription(WrenchStamped, WRENCH, self._on_wrench, STEP_QOS)
-        self.create_subscription(MultiDOFJointTrajectory, DESIRED_TRAJECTORY, self._on_desired,
-                                 STEP_QOS)
-        self.create_subscription(WrenchStamped, TARGET_WRENCH, self._on_target, STEP_QOS)
-        self._inputs = ({}, {}, {}, {})  # joint states, wrenches, desired, targets by step
-        self._cache = None
+        self.join_steps(self._compute, jump=self._time_jump,
+                        required=None if self.lockstep else (JOINT_STATES, WRENCH))
+        self.subscribe({JOINT_STATES: self._on_joint_state, WRENCH: self._on_wrench,
+                        DESIRED_TRAJECTORY: self._on_desired, TARGET_WRENCH: self._on_target})
+        self._phi = self._reference = None  # the messages, built at the first step, refilled
         self.watch_sensors(options.sensor_timeout, 'inputs_lost', 'not publishing', WARN)
 
-    def _store(self, slot, msg, value=None):
-        k = self.step_of(msg.header.stamp)
-        self._inputs[slot][k] = msg if value is None else value
-        self._try_step(k, duplicate=slot == 0 and k == self.last_step)
-
     def _on_joint_state(self, msg):
-        if len(msg.position) != 2 or len(msg.velocity) != 2:
-            self.count('joint_states_rejected')
-            return
-        k = self.step_of(msg.header.stamp)
-        self.sensors_seen()
-        self.note_sensor_step(k)
-        self.clear_fault('inputs_lost')
-        if k < self.last_step:
-            self.count('time_jumps')
-            self.set_fault('time_jump', f'sensor time jumped back from step {self.last_step} '
-                           f'to {k} (plant restarted?)', level=WARN)
-            for store in self._inputs:
-                store.clear()
-            self.last_step, self._cache = -1, None
-        self._store(0, msg)
+        k = self.sensor_step(msg)
+        if k is not None:
+            self.join.offer(JOINT_STATES, k, msg)
 
     def _on_wrench(self, msg):
-        self._store(1, msg)
+        self.join.offer(WRENCH, self.step_of(msg.header.stamp), msg)
 
     def _on_desired(self, msg):
         try:
@@ -132,38 +108,27 @@ class CompensatorNode(NnrefNode):
         except (ValueError, IndexError):
             self.count('desired_rejected_malformed')
             return
-        self._store(2, msg, point)
+        self.join.offer(DESIRED_TRAJECTORY, self.step_of(msg.header.stamp), point)
 
     def _on_target(self, msg):
-        self._store(3, msg, msg.wrench.force.x)
+        self.join.offer(TARGET_WRENCH, self.step_of(msg.header.stamp), msg.wrench.force.x)
 
-    def _try_step(self, k, duplicate=False):
-        stores = self._inputs
+    def _time_jump(self, k, last):
+        self.set_fault('time_jump', f'sensor time jumped back from step {last} to {k} '
+                       '(plant restarted?)', level=WARN)
+
+    def _compute(self, k, values):
+        raw, f_d = values[DESIRED_TRAJECTORY], values[TARGET_WRENCH]
         if not self.lockstep:
             # Sensor data of one step, with the latest desired point and target.
-            if k <= self.last_step or k not in stores[0] or k not in stores[1]:
+            desired, target = self.join.latest(DESIRED_TRAJECTORY), self.join.latest(TARGET_WRENCH)
+            if desired is None or target is None:
                 return
-            if not (stores[2] and stores[3]):
-                return
-            js, wr = stores[0][k], stores[1][k]
-            newest = min(max(stores[2]), max(stores[3]))
-            if newest < k - self.STALE_STEPS:
+            if min(desired[0], target[0]) < k - self.STALE_STEPS:
                 self.count('steps_without_fresh_desired')
                 return  # the task stopped: do not invent references from an old point
-            raw, f_d = stores[2][max(stores[2])], stores[3][max(stores[3])]
-        elif k <= self.last_step:
-            # The plant re-published step k (its command got lost): answer once, on the
-            # repeated joint state, with the very same messages.
-            if duplicate and self._cache is not None:
-                self.count('duplicates_answered')
-                self._publish(*self._cache)
-            return
-        else:
-            try:
-                js, wr, raw, f_d = (s[k] for s in stores)
-            except KeyError:
-                return
-        m = measurement_from_msgs(self.steps.time(k), js, wr)
+            raw, f_d = desired[1], target[1]
+        m = measurement_from_msgs(self.steps.time(k), values[JOINT_STATES], values[WRENCH])
         comp = self.compensator
         tripped = comp.guard.tripped
         reference = comp.step(m, raw, f_d)
@@ -174,30 +139,18 @@ class CompensatorNode(NnrefNode):
                            + ('last good weights in use' if fallback == 'last_good'
                               else 'raw trajectory passed through'), level=ERROR)
         stamp = self.steps.stamp(k)
-        self._cache = (trajectory_msg(stamp, reference), correction_msg(stamp, phi_p, phi_f))
-        self.last_step = k
+        self._phi = correction_msg(stamp, phi_p, phi_f, self._phi)
+        self._reference = trajectory_msg(stamp, reference, self._reference)
         self.count('references')
-        self._sync_counters()
-        self._publish(*self._cache)
-        for store in stores:
-            for old in [key for key in store if key < k]:
-                del store[old]
+        self.join.answer(k, ((self.out[CORRECTION], self._phi),
+                             (self.out[REFERENCE_TRAJECTORY], self._reference)))
 
-    def publish_diagnostics(self):
-        """Publish health, faults and counters, the envelope's and guard's included."""
-        self._sync_counters()
-        super().publish_diagnostics()
-
-    def _sync_counters(self):
-        comp = getattr(self, 'compensator', None)
-        if comp is not None:
-            self.counters['corrections_clamped'] = comp.envelope.clamped
-            self.counters['correction_rate_clamped'] = comp.envelope.rate_clamped
-            self.counters['divergence_trips'] = comp.guard.trip_count
-
-    def _publish(self, reference_msg, phi_msg):
-        self._phi_pub.publish(phi_msg)
-        self._ref_pub.publish(reference_msg)
+    def core_counters(self):
+        """Return the envelope's and the divergence guard's counters."""
+        comp = self.compensator
+        return {'corrections_clamped': comp.envelope.clamped,
+                'correction_rate_clamped': comp.envelope.rate_clamped,
+                'divergence_trips': comp.guard.trip_count}
 
     def shutdown(self):
         """Save the weights if a save path is configured."""

@@ -7,27 +7,24 @@ outputs are /controller/joint_command and /diagnostics. It has no hook for compe
 
 from dataclasses import dataclass
 
-from geometry_msgs.msg import WrenchStamped
-from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import MultiDOFJointTrajectory
-
 from nnref.core.controller import ControllerConfig, ImpedanceController
 from nnref.core.schema import check, param, section
 from nnref.core.supervisor import ControllerSupervisor
 from nnref.core.timing import period_param
-from nnref.nodes.base import ERROR, NnrefNode, timing_param, WARN
-from nnref.nodes.interface import (
-    JOINT_COMMAND,
+from nnref.nodes.interface.messages import (
     joint_command_msg,
-    JOINT_STATES,
     measurement_from_msgs,
     reference_from_msg,
+)
+from nnref.nodes.interface.topics import (
+    JOINT_COMMAND,
+    JOINT_STATES,
     REFERENCE_TRAJECTORY,
-    STEP_QOS,
     TARGET_WRENCH,
     WRENCH,
 )
-from nnref.nodes.launching import run_node
+from nnref.nodes.runtime.main import run_node
+from nnref.nodes.runtime.node import ERROR, NnrefNode, timing_param, WARN
 
 WAIT_CREDIT = 0.02  # s of waiting one lockstep timeout check may count (its period: 2 ms)
 
@@ -80,12 +77,13 @@ class ControllerNode(NnrefNode):
     A protective stop latches when |F_e| exceeds ``safety.stop.force_limit``.
     """
 
+    NAME = 'controller'
     CONFIG = ControllerConfig
     OPTIONS = ControllerOptions
 
     def __init__(self, **kwargs):
         """Build the sealed controller and its supervisor from parameters."""
-        super().__init__('controller', **kwargs)
+        super().__init__(**kwargs)
         self.config, options = self.configure()
         self.controller = ImpedanceController(self.config)
         self.supervisor = ControllerSupervisor(self.config, self.controller,
@@ -93,38 +91,27 @@ class ControllerNode(NnrefNode):
         self._timeout = options.lockstep.reference_timeout
         self._lost_timeout = options.lockstep.lost_reference_timeout
         self.watch_sensors(options.sensor_timeout, 'sensors_lost', 'not commanding', ERROR)
-        self._pub = self.create_publisher(JointState, JOINT_COMMAND, STEP_QOS)
-        self.create_subscription(JointState, JOINT_STATES, self._on_joint_state, STEP_QOS)
-        self.create_subscription(WrenchStamped, WRENCH, self._on_wrench, STEP_QOS)
-        self.create_subscription(MultiDOFJointTrajectory, REFERENCE_TRAJECTORY,
-                                 self._on_reference, STEP_QOS)
-        self.create_subscription(WrenchStamped, TARGET_WRENCH, self._on_target, STEP_QOS)
-        self._joint_states, self._wrenches, self._targets = {}, {}, {}
-        self._sensor_step = None
-        self._last_command = None
-        self._waiting_since = None
+        # Realtime: compute once the sensor data of a step is in, with the latest valid
+        # reference and target, whatever their step.
+        self.join_steps(self._compute, jump=self._restart,
+                        required=(JOINT_STATES, WRENCH))
+        self.subscribe({JOINT_STATES: self._on_joint_state, WRENCH: self._on_wrench,
+                        REFERENCE_TRAJECTORY: self._on_reference,
+                        TARGET_WRENCH: self._on_target})
+        self._command = None  # the message, built at the first step, then refilled
+        self._waiting = None  # lockstep: (step, waited [s], last check [s]) for its reference
+        self._timed_out = False
         self._logged_reasons = set()
         if self.lockstep:
             self.wall_timer(0.002, self._check_timeout)
 
     def _on_joint_state(self, msg):
-        k = self.step_of(msg.header.stamp)
-        if len(msg.position) != 2 or len(msg.velocity) != 2:
-            self.count('joint_states_rejected')
-            return
-        self.sensors_seen()
-        self.note_sensor_step(k)
-        self.clear_fault('sensors_lost')
-        if k < self.last_step:
-            self._restart(k)
-        self._sensor_step = k if self._sensor_step is None else max(self._sensor_step, k)
-        self._joint_states[k] = msg
-        self._try_step(k, duplicate=k == self.last_step)
+        k = self.sensor_step(msg)
+        if k is not None:
+            self.join.offer(JOINT_STATES, k, msg)
 
     def _on_wrench(self, msg):
-        k = self.step_of(msg.header.stamp)
-        self._wrenches[k] = msg
-        self._try_step(k)
+        self.join.offer(WRENCH, self.step_of(msg.header.stamp), msg)
 
     def _on_reference(self, msg):
         k = self.step_of(msg.header.stamp)
@@ -133,65 +120,44 @@ class ControllerNode(NnrefNode):
         except (ValueError, IndexError):
             reason = self.supervisor.guard.reject('malformed')
         else:
-            reason = self.supervisor.offer(
-                k, msg.header.frame_id, point, k_now=self._sensor_step,
-                k_done=self.last_step if self.last_step >= 0 else None)
+            done = self.last_step
+            reason = self.supervisor.offer(k, msg.header.frame_id, point,
+                                           k_now=self.join.newest,
+                                           k_done=done if done >= 0 else None)
         if reason is not None:
-            self.count(f'references_rejected_{reason}')
             if reason not in self._logged_reasons:
                 self._logged_reasons.add(reason)
                 self.get_logger().warning(f'reference stamped step {k} rejected ({reason}); '
                                           'further rejections are counted in /diagnostics')
             return
-        self._try_step(k)
+        self.join.offer(REFERENCE_TRAJECTORY, k, point)
 
     def _on_target(self, msg):
-        k = self.step_of(msg.header.stamp)
-        self._targets[k] = msg.wrench.force.x
-        self._try_step(k)
+        self.join.offer(TARGET_WRENCH, self.step_of(msg.header.stamp), msg.wrench.force.x)
 
-    def _try_step(self, k, timed_out=False, duplicate=False):
-        if not self.lockstep:
-            # A real cycle: compute once the sensor data of the newest step is complete,
-            # with the latest valid reference and target, whatever their step.
-            js, wr = self._joint_states.get(k), self._wrenches.get(k)
-            if js is None or wr is None or k <= self.last_step:
-                return
-            target = self._targets[max(self._targets)] if self._targets else None
-            self._compute(k, js, wr, target)
-            return
-        if k <= self.last_step:
-            # The plant re-published step k: answer once, on the repeated joint state.
-            if duplicate and self._last_command is not None:
-                self._pub.publish(self._last_command)
-                self.count('duplicates_answered')
-            return
-        js, wr = self._joint_states.get(k), self._wrenches.get(k)
-        if js is None or wr is None:
-            return
-        target = self._targets.get(k)
-        if not self.supervisor.guard.has(k) or target is None:
-            if self._waiting_since is None:
-                self._waiting_since = (k, 0.0, self.wall_now())  # step, waited, last check
-            if not timed_out or not self.supervisor.ready():
-                return
-        self._compute(k, js, wr, target)
-
-    def _compute(self, k, js, wr, target):
+    def _compute(self, k, values):
+        if self.lockstep:
+            target = values[TARGET_WRENCH]
+            if not self.supervisor.guard.has(k) or target is None:
+                if self._waiting is None:
+                    self._waiting = (k, 0.0, self.wall_now())
+                if not self._timed_out or not self.supervisor.ready():
+                    return
+        else:
+            latest = self.join.latest(TARGET_WRENCH)
+            target = latest[1] if latest is not None else None
         sup = self.supervisor
         held = sup.guard.held
-        m = measurement_from_msgs(self.steps.time(k), js, wr)
+        js = values[JOINT_STATES]
+        m = measurement_from_msgs(self.steps.time(k), js, values[WRENCH])
         tau = sup.step(k, m.q, m.qd, m.force, target)
         if tau is None:
             return  # no valid reference or target yet: nothing to command
-        self._last_command = joint_command_msg(js.header.stamp, tau)
-        self._pub.publish(self._last_command)
-        self.last_step = k
-        self._waiting_since = None
+        self._command = joint_command_msg(js.header.stamp, tau, self._command)
+        self.join.answer(k, ((self.out[JOINT_COMMAND], self._command),))
+        self._waiting = None
         self.count('commands')
-        self._sync_counters()
         if sup.guard.held != held:
-            self.count('references_held')
             self.set_fault('reference_late', f'no valid reference for step {k}: holding the '
                            'last valid one', level=WARN)
         else:
@@ -208,54 +174,44 @@ class ControllerNode(NnrefNode):
                 stop = sup.stop
                 self.set_fault('protective_stop', f'{stop.reason} at step {k}: holding '
                                'position with zero force demand until restart', level=ERROR)
-        for store in (self._joint_states, self._wrenches, self._targets):
-            for old in [key for key in store if key < k]:
-                del store[old]
 
-    def _restart(self, k):
+    def _restart(self, k, last):
         """Start over after the sensor time jumped back (a restarted plant); keep any stop."""
-        self.count('time_jumps')
-        self.set_fault('time_jump', f'sensor time jumped back from step {self.last_step} to '
+        self.set_fault('time_jump', f'sensor time jumped back from step {last} to '
                        f'{k} (plant restarted?): references reset', level=WARN)
-        self._joint_states.clear()
-        self._wrenches.clear()
-        self._targets.clear()
         self.supervisor.guard.reset()
         self.clear_fault('reference_lost')
         self.clear_fault('reference_late')
-        self.last_step = -1
-        self._sensor_step = None
-        self._last_command = None
-        self._waiting_since = None
+        self._waiting = None
 
     def _check_timeout(self):
-        if self._waiting_since is None:
+        if self._waiting is None:
             return
-        k, waited, checked = self._waiting_since
+        k, waited, checked = self._waiting
         if k <= self.last_step:
-            self._waiting_since = None
+            self._waiting = None
             return
         now = self.wall_now()
         waited += min(now - checked, WAIT_CREDIT)
-        self._waiting_since = (k, waited, now)
+        self._waiting = (k, waited, now)
         timeout = self._lost_timeout if self.supervisor.guard.lost else self._timeout
         if waited > timeout:
-            self._try_step(k, timed_out=True)
+            self._timed_out = True
+            try:
+                self.join.retry(k)
+            finally:
+                self._timed_out = False
 
-    def publish_diagnostics(self):
-        """Publish health, faults and counters, the supervisor's counters included."""
-        self._sync_counters()
-        super().publish_diagnostics()
-
-    def _sync_counters(self):
-        sup = getattr(self, 'supervisor', None)
-        if sup is not None:
-            for reason, n in sup.guard.rejections.items():
-                self.counters[f'references_rejected_{reason}'] = n
-            self.counters['references_held'] = sup.guard.held
-            self.counters['reference_lost_events'] = sup.guard.lost_events
-            self.counters.update(sup.counters)
-            self.counters['protective_stop'] = int(sup.stop.latched)
+    def core_counters(self):
+        """Return the supervisor's counters: references rejected, held, lost; torques, stop."""
+        sup = self.supervisor
+        counters = {f'references_rejected_{reason}': n
+                    for reason, n in sup.guard.rejections.items()}
+        counters['references_held'] = sup.guard.held
+        counters['reference_lost_events'] = sup.guard.lost_events
+        counters.update(sup.counters)
+        counters['protective_stop'] = int(sup.stop.latched)
+        return counters
 
 
 def main(args=None):

@@ -2,26 +2,16 @@
 
 from dataclasses import dataclass
 
-from geometry_msgs.msg import WrenchStamped
 from rclpy.task import Future
-from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import JointState
 
 from nnref.core.plant import Plant, PlantConfig
 from nnref.core.schema import check, param, section
 from nnref.core.timing import PeriodErrors
-from nnref.nodes.base import NnrefNode, timing_param, WARN
-from nnref.nodes.interface import (
-    CLOCK,
-    JOINT_COMMAND,
-    joint_state_msg,
-    JOINT_STATES,
-    STEP_QOS,
-    WRENCH,
-    wrench_msg,
-)
-from nnref.nodes.launching import run_node
-from nnref.nodes.parameters import ConfigurationError
+from nnref.nodes.interface.messages import clock_msg, joint_state_msg, wrench_msg
+from nnref.nodes.interface.topics import CLOCK, JOINT_COMMAND, JOINT_STATES, WRENCH
+from nnref.nodes.runtime.main import run_node
+from nnref.nodes.runtime.node import NnrefNode, timing_param, WARN
+from nnref.nodes.runtime.parameters import ConfigurationError
 
 
 @dataclass(frozen=True)
@@ -69,12 +59,13 @@ class PlantNode(NnrefNode):
     until its command arrives, so the first integrated cycle already has a closed loop.
     """
 
+    NAME = 'plant'
     CONFIG = PlantConfig
     OPTIONS = PlantOptions
 
     def __init__(self, **kwargs):
         """Build the plant from parameters."""
-        super().__init__('plant', **kwargs)
+        super().__init__(**kwargs)
         self.config, options = self.configure()
         try:
             self.plant = Plant(self.config)
@@ -92,10 +83,8 @@ class PlantNode(NnrefNode):
         period = self.config.period
         self._progress_steps = int(round(options.progress_period / period))
         self.done = Future()
-        self._clock_pub = self.create_publisher(ClockMsg, CLOCK, STEP_QOS)
-        self._js_pub = self.create_publisher(JointState, JOINT_STATES, STEP_QOS)
-        self._wrench_pub = self.create_publisher(WrenchStamped, WRENCH, STEP_QOS)
-        self.create_subscription(JointState, JOINT_COMMAND, self._on_command, STEP_QOS)
+        self.subscribe({JOINT_COMMAND: self._on_command})
+        self._messages = (None, None, None)  # clock, joint state, wrench: built once, refilled
         self._published_at = None
         self._command = (0.0, 0.0)
         self._command_step = -1
@@ -110,7 +99,7 @@ class PlantNode(NnrefNode):
             self.wall_timer(self.config.period, self._realtime_tick)
 
     def _ready(self):
-        if (self._js_pub.get_subscription_count() < self._wait_for
+        if (self.out[JOINT_STATES].get_subscription_count() < self._wait_for
                 or self.count_publishers(JOINT_COMMAND) < 1):
             self._ready_since = None
             return False
@@ -125,11 +114,11 @@ class PlantNode(NnrefNode):
         k = self.plant.step_index
         m = self.plant.measure()
         stamp = self.steps.stamp(k)
-        clock = ClockMsg()
-        clock.clock = stamp
-        self._clock_pub.publish(clock)
-        self._js_pub.publish(joint_state_msg(stamp, m.q, m.qd, m.effort))
-        self._wrench_pub.publish(wrench_msg(stamp, m.force))
+        clock, js, wrench = self._messages
+        self._messages = (clock_msg(stamp, clock), joint_state_msg(stamp, m.q, m.qd, m.effort, js),
+                          wrench_msg(stamp, m.force, wrench))
+        self.publish_answer(zip((self.out[CLOCK], self.out[JOINT_STATES], self.out[WRENCH]),
+                                self._messages))
         self._published_at = self.wall_now()
         self.last_step = k
         self.count('steps_published')

@@ -6,47 +6,77 @@ message, with the QoS profiles its publishers offer as rosbag2 'offered_qos_prof
 In sim-time mode (use_sim_time) the log time of a message is its leading stamp (header.stamp,
 or the clock value of /clock); messages without one, and all messages in wall-time mode, are
 logged with the node clock at reception.
+
+Nothing lost at the start of a lockstep run: the plant takes its first step once every
+/joint_states subscriber it waits for is there. With ``wait_for_topics`` the recorder subscribes
+to /joint_states only once each of those topics has a matched publisher, so the plant cannot
+start before the recorder hears the whole graph (DDS discovery of one participant can lag the
+others by seconds on a loaded machine).
 """
 
+from dataclasses import dataclass
 import importlib
 import os
-import signal
-import sys
 import time
 
-import rclpy
+from rclpy.clock import Clock
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
-from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
+from rclpy.parameter import Parameter
 
 from nnref.bag import definitions
-from nnref.bag.qos import QosDescription, to_yaml
-from nnref.bag.topics import INTERFACE_TYPES
-from nnref.bag.writer import BagWriter, stamp_ns
-from nnref.nodes.launching import parse_cli
-from nnref.nodes.recorder_config import declare_recorder_parameters, RecorderConfigError
+from nnref.bag.qos import to_yaml
+from nnref.bag.writer import BagWriter, COMPRESSION, stamp_ns
+from nnref.core.schema import check, flat_values, param
+from nnref.nodes.interface.qos import describe_qos, reliable
+from nnref.nodes.interface.topics import DEFAULT_RECORDED_TOPICS, INTERFACE_TYPES, STEP_CLOCK
+from nnref.nodes.runtime.main import run_node
+from nnref.nodes.runtime.node import ConfiguredNode
+from nnref.nodes.runtime.parameters import ConfigurationError
+
+READY_CHECK = 0.05  # s between checks of the publishers of ``wait_for_topics``
 
 
-class RecorderError(RuntimeError):
+class RecorderError(ConfigurationError):
     """The recorder cannot start (output exists, bad parameter, unknown type)."""
 
 
-def describe_qos(profile):
-    """Convert an rclpy QoSProfile to a plain QosDescription."""
-    def name(policy):
-        return policy.name.lower()
+@dataclass(frozen=True)
+class RecorderConfig:
+    """What the recorder records, where, and how the file is written."""
 
-    return QosDescription(
-        history=name(profile.history), depth=int(profile.depth),
-        reliability=name(profile.reliability), durability=name(profile.durability),
-        deadline_ns=profile.deadline.nanoseconds, lifespan_ns=profile.lifespan.nanoseconds,
-        liveliness=name(profile.liveliness),
-        liveliness_lease_duration_ns=profile.liveliness_lease_duration.nanoseconds,
-        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+    output: str = param('', 'path of the .mcap file to write; empty: nnref_<date>_<time>.mcap '
+                        'in the working directory')
+    overwrite: bool = param(False, 'replace an existing file at output (otherwise refuse to '
+                            'start)')
+    topics: tuple = param(DEFAULT_RECORDED_TOPICS, 'topics to record; interface topics have '
+                          'known types, others are subscribed once a publisher shows their '
+                          'type', item=str)
+    queue_depth: int = param(1000, 'keep_last depth of each reliable subscription', low=1,
+                             high=100000)
+    compression: str = param('zstd', 'chunk compression', choices=tuple(COMPRESSION))
+    chunk_size: int = param(256 * 1024, 'uncompressed bytes per chunk', unit='B', low=1024,
+                            high=1 << 30)
+    flush_period: float = param(1.0, 'wall time between forced chunk writes: at most this '
+                                'much is lost on SIGKILL', unit='s', low=0.01, high=3600.0)
+    wait_for_topics: tuple = param((), f'subscribe to {STEP_CLOCK} only once each of these '
+                                   'recorded topics has a matched publisher', item=str)
+
+    def __post_init__(self):
+        """Check the values; raise ValueError with one line naming the problem."""
+        check(self)
+        if not self.topics:
+            raise ValueError('topics is empty: nothing to record')
+        for topic in self.topics:
+            if not topic or ' ' in topic:
+                raise ValueError(f'topics holds an invalid topic name {topic!r}')
+        topics = {_absolute(t) for t in self.topics}
+        missing = [t for t in self.wait_for_topics if _absolute(t) not in topics]
+        if missing:
+            raise ValueError(f"wait_for_topics names {', '.join(missing)}, not recorded")
+
+
+def _absolute(topic):
+    return topic if topic.startswith('/') else '/' + topic
 
 
 def _import_message(type_name):
@@ -58,46 +88,58 @@ def _default_output():
     return os.path.abspath(time.strftime('nnref_%Y%m%d_%H%M%S.mcap'))
 
 
-class RecorderNode(Node):
+class RecorderNode(ConfiguredNode):
     """Record topics to an MCAP file until close() (called by main on Ctrl-C / SIGTERM)."""
 
-    def __init__(self, config=None, *, node_name='recorder', **node_kwargs):
-        """Declare parameters (defaults from config), open the bag and subscribe.
+    NAME = 'recorder'
+    OPTIONS = RecorderConfig
 
-        Keyword arguments (context=, parameter_overrides=, ...) go to rclpy's Node.
-        Raises RecorderError when the bag cannot be opened or a parameter is invalid.
+    def __init__(self, config=None, **node_kwargs):
+        """Declare parameters (defaults from ``config``), open the bag and subscribe.
+
+        Keyword arguments (context=, parameter_overrides=, ...) go to rclpy's Node; the
+        parameters of ``config`` come before them. Raises RecorderError when the bag cannot be
+        opened or a parameter is invalid.
         """
-        super().__init__(node_name, **node_kwargs)
+        given = list(node_kwargs.pop('parameter_overrides', None) or [])
+        if config is not None:
+            names = {p.name for p in given}
+            given = [Parameter(name, value=list(v) if isinstance(v, tuple) else v)
+                     for name, v in flat_values(config).items()
+                     if name not in names and v != ()] + given
+        super().__init__(parameter_overrides=given, **node_kwargs)
+        self.writer = None
         try:
-            self.config = declare_recorder_parameters(self, config)
-        except RecorderConfigError as error:
-            raise RecorderError(str(error)) from error
+            _, self.config = self.configure()
+        except ConfigurationError as error:
+            raise RecorderError(str(error)) from None
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
         output = os.path.abspath(self.config.output or _default_output())
         if os.path.exists(output) and not self.config.overwrite:
             raise RecorderError(
                 f'output {output} exists; set overwrite:=true or choose another path')
         self.path = output
-        self.writer = None
-        self._qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.config.queue_depth,
-                               reliability=ReliabilityPolicy.RELIABLE,
-                               durability=DurabilityPolicy.VOLATILE)
+        self._qos = reliable(self.config.queue_depth)
         self._types = {}
         self._subscriptions_by_topic = {}
         self._pending = []
-        for topic in self.config.topics:
-            topic = topic if topic.startswith('/') else '/' + topic
+        topics = self._requested = [_absolute(t) for t in self.config.topics]
+        self._waiting_for = [_absolute(t) for t in self.config.wait_for_topics]
+        self._gated = STEP_CLOCK if self._waiting_for and STEP_CLOCK in topics else None
+        for topic in topics:
             type_name = INTERFACE_TYPES.get(topic)
             if type_name is None:
                 self._pending.append(topic)
-            else:
+            elif topic != self._gated:
                 self._subscribe(topic, type_name)
-        self._flush_timer = self.create_timer(self.config.flush_period, self._flush,
-                                              clock=rclpy.clock.Clock())
+        wall = Clock()
+        self._flush_timer = self.create_timer(self.config.flush_period, self._flush, clock=wall)
         self._discovery_timer = None
         if self._pending:
-            self._discovery_timer = self.create_timer(0.5, self._discover,
-                                                      clock=rclpy.clock.Clock())
+            self._discovery_timer = self.create_timer(0.5, self._discover, clock=wall)
+        self._ready_timer = None
+        if self._gated:
+            self._ready_timer = self.create_timer(READY_CHECK, self._check_ready, clock=wall)
         # The file is opened last: once it exists, the node is complete.
         try:
             self.writer = BagWriter(output, overwrite=self.config.overwrite,
@@ -114,11 +156,21 @@ class RecorderNode(Node):
     def counts(self):
         """Messages written per requested topic so far."""
         written = self.writer.counts if self.writer is not None else {}
-        return {topic: written.get(topic, 0) for topic in list(self._types) + self._pending}
+        return {topic: written.get(topic, 0) for topic in self._requested}
 
     def _flush(self):
         if self.writer is not None:
             self.writer.flush()
+
+    def _check_ready(self):
+        """Subscribe to the step clock once every ``wait_for_topics`` topic has a publisher."""
+        subs = self._subscriptions_by_topic
+        if all(t in subs and subs[t].get_publisher_count() > 0 for t in self._waiting_for):
+            self._ready_timer.cancel()
+            topic, self._gated = self._gated, None
+            self._subscribe(topic, INTERFACE_TYPES[topic])
+            self.get_logger().info(f'every publisher of {len(self._waiting_for)} topics is '
+                                   f'matched: subscribing to {topic}')
 
     def _subscribe(self, topic, type_name):
         try:
@@ -181,52 +233,21 @@ class RecorderNode(Node):
             f'wrote {sum(counts.values())} messages to {self.path}: {per_topic}')
         return counts
 
+    def shutdown(self):
+        """Finish the bag (main() calls it before destroying the node)."""
+        self.close()
+
     def destroy_node(self):
         """Finish the bag, then destroy the node."""
         self.close()
         super().destroy_node()
 
 
-_shutdown_requested = False
-
-
-def _request_shutdown(signum, frame):
-    # Only a flag: main's spin_once loop sees it within 0.1 s and its finally finishes the bag.
-    # The handler runs between two bytecodes of whatever callback the executor is in; shutting
-    # the context down from there could leave the executor stuck (and the bag unfinished).
-    global _shutdown_requested
-    _shutdown_requested = True
-
-
 def main(args=None):
-    """Run the recorder until Ctrl-C or SIGTERM; exit 1 with one line when it cannot start."""
-    args = parse_cli(args, 'MCAP recorder of the nnref topics (rosbag2-style .mcap).')
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _request_shutdown)
-    signal.signal(signal.SIGTERM, _request_shutdown)
-    node = None
-    try:
-        node = RecorderNode()
-        # EventsExecutor: a fraction of SingleThreadedExecutor's cost per message (it does not
-        # rebuild a wait set per callback). Its spin() does not return when the context shuts
-        # down (rclpy Jazzy); this bounded spin_once loop does.
-        executor = EventsExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not _shutdown_requested:
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (RecorderError, ParameterException) as error:
-        print(f'recorder: error: {error}', file=sys.stderr)
-        raise SystemExit(1) from None
-    except Exception:  # noqa: B902 - a signal during start-up invalidates the context
-        if not _shutdown_requested:
-            raise
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Run the recorder until Ctrl-C or SIGTERM; exit 2 with one line when it cannot start."""
+    return run_node(RecorderNode, args, 'MCAP recorder of the nnref topics (rosbag2-style '
+                    '.mcap).')
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

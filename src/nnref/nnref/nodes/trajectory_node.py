@@ -2,23 +2,13 @@
 
 from dataclasses import dataclass
 
-from geometry_msgs.msg import WrenchStamped
-from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import MultiDOFJointTrajectory
-
 from nnref.core.schema import check
 from nnref.core.timing import period_param
 from nnref.core.trajectory import TaskConfig, TaskTrajectory
-from nnref.nodes.base import NnrefNode, timing_param
-from nnref.nodes.interface import (
-    DESIRED_TRAJECTORY,
-    JOINT_STATES,
-    STEP_QOS,
-    TARGET_WRENCH,
-    target_wrench_msg,
-    trajectory_msg,
-)
-from nnref.nodes.launching import run_node
+from nnref.nodes.interface.messages import target_wrench_msg, trajectory_msg
+from nnref.nodes.interface.topics import DESIRED_TRAJECTORY, JOINT_STATES, TARGET_WRENCH
+from nnref.nodes.runtime.main import run_node
+from nnref.nodes.runtime.node import NnrefNode, timing_param
 
 
 @dataclass(frozen=True)
@@ -34,44 +24,38 @@ class TrajectoryOptions:
 
 
 class TrajectoryNode(NnrefNode):
-    """Publishes /desired_trajectory and /controller/target_wrench for every step.
+    """Publishes /controller/target_wrench and /desired_trajectory for every step.
 
     The step is taken from the stamp of /joint_states (the plant's step k), so the task point
     of step k is stamped t_k, like a motion program interpolating on the controller's cycle.
     """
 
+    NAME = 'trajectory'
     CONFIG = TaskConfig
     OPTIONS = TrajectoryOptions
     PREFIX = 'task.'
 
     def __init__(self, **kwargs):
         """Build the task from parameters."""
-        super().__init__('trajectory', **kwargs)
+        super().__init__(**kwargs)
         self.config, _ = self.configure()
         self.task = TaskTrajectory(self.config)
-        self._traj_pub = self.create_publisher(MultiDOFJointTrajectory, DESIRED_TRAJECTORY,
-                                               STEP_QOS)
-        self._target_pub = self.create_publisher(WrenchStamped, TARGET_WRENCH, STEP_QOS)
-        self.create_subscription(JointState, JOINT_STATES, self._on_step, STEP_QOS)
-        self._cache = None
+        self.join_steps(self._compute)
+        self.subscribe({JOINT_STATES: self._on_joint_state})
+        self._target = self._point = None  # the messages, built at the first step, then refilled
 
-    def _on_step(self, msg):
-        k = self.step_of(msg.header.stamp)
-        self.note_sensor_step(k)
-        if k < self.last_step:
-            self.count('time_jumps')  # a restarted plant: start the task over
-            self.last_step = -1
-        if k == self.last_step:
-            self.count('duplicates_answered')
-        else:
-            t = self.steps.time(k)
-            stamp = self.steps.stamp(k)
-            self._cache = (trajectory_msg(stamp, self.task.sample(t)),
-                           target_wrench_msg(stamp, self.task.desired_force(t)))
-            self.last_step = k
-            self.count('points')
-        self._target_pub.publish(self._cache[1])
-        self._traj_pub.publish(self._cache[0])
+    def _on_joint_state(self, msg):
+        k = self.sensor_step(msg, need_state=False)
+        self.join.offer(JOINT_STATES, k, msg)
+
+    def _compute(self, k, values):
+        t = self.steps.time(k)
+        stamp = self.steps.stamp(k)
+        target = target_wrench_msg(stamp, self.task.desired_force(t), self._target)
+        self._point = trajectory_msg(stamp, self.task.sample(t), self._point)
+        self.count('points')
+        self.join.answer(k, ((self.out[TARGET_WRENCH], target),
+                             (self.out[DESIRED_TRAJECTORY], self._point)))
 
 
 def main(args=None):

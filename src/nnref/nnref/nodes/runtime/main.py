@@ -1,4 +1,4 @@
-"""The Jazzy main() of every node: init, spin, clean shutdown, one-line errors."""
+"""Every node's Jazzy main(), the recorder's too: init, spin, clean exit, one-line errors."""
 
 import argparse
 import faulthandler
@@ -13,7 +13,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
-from nnref.nodes.parameters import ConfigurationError
+from nnref.nodes.runtime.parameters import ConfigurationError
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -23,7 +23,7 @@ class _OneLineParser(argparse.ArgumentParser):
         self.exit(2, f'{self.prog}: error: {message} (see --help)\n')
 
 
-def _ros_error_line(exc):
+def ros_error_line(exc):
     """Return the first, user-facing part of an rcl error (without the C source locations)."""
     text = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
     return text.split(', at /')[0]
@@ -43,7 +43,7 @@ def parse_cli(args, description):
     try:
         rest = remove_ros_args(args=argv)[1:]
     except _rclpy.RCLError as exc:
-        parser.exit(2, f'{parser.prog}: error: {_ros_error_line(exc)}\n')
+        parser.exit(2, f'{parser.prog}: error: {ros_error_line(exc)}\n')
     parser.parse_args(rest)
     return argv
 
@@ -51,7 +51,8 @@ def parse_cli(args, description):
 def run_node(node_class, args=None, description='', until_done=False):
     """Create ``node_class()`` and spin it until SIGINT/SIGTERM (or its ``done`` future).
 
-    A ConfigurationError at start-up prints one line and exits with status 2. SIGINT and
+    A ConfigurationError at start-up (a bad parameter, an output that exists, ...) prints one
+    line, ``<node>: error: ...``, and exits with status 2. SIGINT and
     SIGTERM only set a flag that the spin loop checks every 0.1 s at most; the context is shut
     down after the loop. rclpy's own handlers would shut it down from another thread while
     EventsExecutor may be converting a message for a callback, which fails now and then
@@ -85,7 +86,7 @@ def run_node(node_class, args=None, description='', until_done=False):
         while context.ok() and not stop and not (until_done and node.done.done()):
             executor.spin_once(timeout_sec=0.1)
     except ConfigurationError as exc:
-        print(f'{node_class.__name__}: {exc}', file=sys.stderr)
+        print(f'{node_class.NAME}: error: {exc}', file=sys.stderr)
         status = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -16,6 +16,7 @@ from rclpy.exceptions import (
     InvalidParameterValueException,
     ParameterException,
 )
+from rclpy.parameter import Parameter
 
 from nnref.core import schema
 
@@ -51,6 +52,9 @@ def descriptor(leaf):
 
 
 def _ros_default(default):
+    if default == ():
+        # rclpy types an empty list as a byte array; an empty list of strings has no value.
+        return Parameter.Type.STRING_ARRAY
     return list(default) if isinstance(default, tuple) else default
 
 
@@ -78,8 +82,9 @@ def declare_config(node, cls, prefix=''):
                                      f'{leaf.spec.range_text()} ({leaf.spec.text()})') from None
         except ParameterException as exc:
             raise ConfigurationError(f'{where}: {str(exc).splitlines()[0]}') from None
+        value = leaf.default if param.value is None else param.value  # an empty list
         try:
-            values[leaf.name] = schema.check_value(leaf.spec, param.value, where, leaf.default)
+            values[leaf.name] = schema.check_value(leaf.spec, value, where, leaf.default)
         except ValueError as exc:
             raise ConfigurationError(str(exc)) from None
     try:

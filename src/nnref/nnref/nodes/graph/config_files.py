@@ -3,7 +3,8 @@
 ``config/<node>.yaml`` lists every parameter of a node with the description and unit of its
 dataclass field as a comment. tests/nodes/test_parameters.py checks that the files equal what
 this module writes, so a new field reaches the files by running
-``python -m nnref.nodes.config_files config/``.
+``python -m nnref.nodes.graph.config_files config/``. (The scenario overlays in
+config/scenarios/ are written by hand; the same test checks them against the presets.)
 
 Shared values (``timing``, ``period``; the controller's published ``gains.*``, which the
 compensator's training signal uses too) are written into each node's file rather than into one
@@ -17,32 +18,24 @@ import os
 import sys
 
 from nnref.core import schema
+from nnref.nodes.graph.spec import node_class, NODE_CLASSES
 
 HEADERS = {
     'plant': 'Plant: the simulated two-link arm, its joint friction, the wall, the F/T sensor.',
     'controller': 'Sealed impedance controller: eq. (10) gains, nominal model, safety limits.',
     'trajectory': 'Task: approach the wall, press with F_d, follow a sinusoid in y.',
     'compensator': "Reference compensator: network, the controller's published gains, training.",
+    'recorder': 'MCAP recorder (docs/bags.md): the topics, the file and how it is written.',
 }
-NOTE = ('# Generated from the configuration dataclasses (python -m nnref.nodes.config_files '
-        'config/).\n# Doubles are written with a decimal point (100.0): ROS 2 parameters are '
-        'typed.')
+NOTE = ('# Generated from the configuration dataclasses (python -m '
+        'nnref.nodes.graph.config_files config/).\n'
+        '# Doubles are written with a decimal point (100.0): ROS 2 parameters are typed.')
 
 
-def node_classes():
-    """Return {node name: node class} of the graph's nodes (imported here: they need rclpy)."""
-    from nnref.nodes.compensator_node import CompensatorNode
-    from nnref.nodes.controller_node import ControllerNode
-    from nnref.nodes.plant_node import PlantNode
-    from nnref.nodes.trajectory_node import TrajectoryNode
-    return {'plant': PlantNode, 'controller': ControllerNode, 'trajectory': TrajectoryNode,
-            'compensator': CompensatorNode}
-
-
-def node_leaves(node_class):
+def node_leaves(cls):
     """Return the schema leaves a node class declares (configuration, then options)."""
-    return (schema.leaves(node_class.CONFIG, node_class.PREFIX)
-            + schema.leaves(node_class.OPTIONS))
+    config = schema.leaves(cls.CONFIG, cls.PREFIX) if cls.CONFIG else []
+    return config + schema.leaves(cls.OPTIONS)
 
 
 def _value(v):
@@ -71,22 +64,26 @@ def parameters_yaml(node, leaves):
             opened.append(parts[depth])
         indent = '    ' + '  ' * (len(parts) - 1)
         lines.append(f'{indent}# {leaf.spec.text()}')
-        lines.append(f'{indent}{parts[-1]}: {_value(leaf.default)}')
+        if leaf.default and leaf.spec.item is str:  # a list of strings, one per line
+            lines.append(f'{indent}{parts[-1]}:')
+            lines += [f'{indent}  - {_value(v)}' for v in leaf.default]
+        else:
+            lines.append(f'{indent}{parts[-1]}: {_value(leaf.default)}')
     return '\n'.join(lines) + '\n'
 
 
 def files():
     """Return {file name: text} of every generated file in config/."""
     return {f'{name}.yaml': (f'# {HEADERS[name]}\n{NOTE}\n'
-                             + parameters_yaml(name, node_leaves(cls)))
-            for name, cls in node_classes().items()}
+                             + parameters_yaml(name, node_leaves(node_class(name))))
+            for name in NODE_CLASSES}
 
 
 def main(argv=None):
     """Write the generated files into the directory given as the only argument."""
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 1 or not os.path.isdir(args[0]):
-        print('usage: python -m nnref.nodes.config_files CONFIG_DIR', file=sys.stderr)
+        print('usage: python -m nnref.nodes.graph.config_files CONFIG_DIR', file=sys.stderr)
         return 2
     for name, text in files().items():
         with open(os.path.join(args[0], name), 'w', encoding='utf-8') as f:

@@ -1,7 +1,9 @@
 """The whole graph in one process on one executor (``ros2 run nnref graph``).
 
-Same nodes, same topics as the multi-process graph; used by the tests and by users who want
-a quick, deterministic run. A probe node records what crosses the topics.
+Same nodes, same topics and the same ``--ros-args`` as the multi-process graph
+(``spec.graph``: parameter files, remaps, start counts, read by rclpy as in every process);
+used by the tests and by users who want a quick, deterministic run. A probe node records what
+crosses the topics.
 """
 
 import argparse
@@ -10,42 +12,40 @@ import signal
 import sys
 import time
 
-from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
-from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from nnref.core.model import TwoLinkArm
-from nnref.core.scenarios import CELLS, SCENARIO_NAMES
-from nnref.core.simulation import reference_array, SimulationResult
-from nnref.nodes.compensator_node import CompensatorNode
-from nnref.nodes.controller_node import ControllerNode
-from nnref.nodes.interface import (
+from nnref.core.scenarios import SCENARIO_NAMES
+from nnref.core.simulation import reference_array, SERIES, SimulationResult
+from nnref.nodes.graph.spec import graph, node_class, SpecError
+from nnref.nodes.interface.messages import MESSAGE_TYPES, reference_from_msg, StepClock
+from nnref.nodes.interface.qos import STEP_QOS
+from nnref.nodes.interface.topics import (
     CORRECTION,
     DESIRED_TRAJECTORY,
     JOINT_COMMAND,
     JOINT_STATES,
-    reference_from_msg,
     REFERENCE_TRAJECTORY,
-    STEP_QOS,
-    StepClock,
     TARGET_WRENCH,
     WRENCH,
 )
-from nnref.nodes.param_files import load_param_files, node_param_files, overrides_for
-from nnref.nodes.parameters import ConfigurationError
-from nnref.nodes.plant_node import PlantNode
-from nnref.nodes.trajectory_node import TrajectoryNode
+from nnref.nodes.runtime.main import ros_error_line
+from nnref.nodes.runtime.parameters import ConfigurationError
 
 EXECUTORS = {'events': EventsExecutor, 'single': SingleThreadedExecutor}
-REMAP_TO_CONTROLLER = ['--ros-args', '-r', f'{DESIRED_TRAJECTORY}:={REFERENCE_TRAJECTORY}']
+RECORDED = (JOINT_STATES, WRENCH, DESIRED_TRAJECTORY, REFERENCE_TRAJECTORY, TARGET_WRENCH,
+            JOINT_COMMAND, CORRECTION)
 REQUIRED = (JOINT_STATES, WRENCH, REFERENCE_TRAJECTORY, TARGET_WRENCH, JOINT_COMMAND)
+NAMES = tuple(name for name in SERIES if name != 'true_force')
+"""The series a graph run has (the noise-free contact force is not on any topic)."""
 
 
 class Probe(Node):
@@ -56,12 +56,8 @@ class Probe(Node):
         super().__init__('graph_probe', **kwargs)
         self.steps = StepClock(period)
         self.rows = {}
-        for topic, kind in ((JOINT_STATES, JointState), (WRENCH, WrenchStamped),
-                            (DESIRED_TRAJECTORY, MultiDOFJointTrajectory),
-                            (REFERENCE_TRAJECTORY, MultiDOFJointTrajectory),
-                            (TARGET_WRENCH, WrenchStamped), (JOINT_COMMAND, JointState),
-                            (CORRECTION, Vector3Stamped)):
-            self.create_subscription(kind, topic, self._store(topic), STEP_QOS)
+        for topic in RECORDED:
+            self.create_subscription(MESSAGE_TYPES[topic], topic, self._store(topic), STEP_QOS)
 
     def _store(self, topic):
         def callback(msg):
@@ -84,22 +80,21 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
               compensator=None, overrides=None, timeout=120.0, domain_id=None, record=True):
     """Run the graph of ``scenario`` in-process for ``duration`` sim seconds.
 
-    compensator: None = run it when the scenario has one (compensated); True/False forces it.
-    overrides: {node: {param: value}} applied after the files. record: False runs the graph
-    without the probe (for timing the nodes alone); the GraphRun's result is then None.
-    Returns a GraphRun; raises TimeoutError if the run does not finish within ``timeout`` wall
-    seconds.
+    param_files: files for every node instead of its own and the scenario's. compensator:
+    None = run it when the scenario has one (compensated); True/False forces it. overrides:
+    {node: {param: value}} applied after the files. record: False runs the graph without the
+    probe (for timing the nodes alone); the GraphRun's result is then None.
+    Returns a GraphRun; raises ConfigurationError (one line) for a bad scenario, file or
+    value, TimeoutError if the run does not finish within ``timeout`` wall seconds.
     """
-    def merged_for(name):
-        files = param_files if param_files is not None else node_param_files(name, scenario)
-        return load_param_files(files)
-    extra = {n: dict(v) for n, v in (overrides or {}).items()}
-    use_compensator = scenario in CELLS if compensator is None else compensator
+    try:
+        spec = graph(scenario, compensator=compensator, extra_subscribers=int(record),
+                     processes=False, files=param_files)
+    except SpecError as exc:
+        raise ConfigurationError(str(exc)) from None
+    extra = {name: dict(values) for name, values in (overrides or {}).items()}
     if duration is not None:
         extra.setdefault('plant', {}).setdefault('duration', float(duration))
-    extra.setdefault('plant', {})
-    extra['plant'].setdefault('lockstep.wait_for_subscribers',
-                              2 + int(use_compensator) + int(record))
     context = Context()
     # No rclpy signal handlers: they would not stop this loop; Ctrl-C raises
     # KeyboardInterrupt in the caller's thread as usual (and main() maps SIGTERM to it).
@@ -107,19 +102,17 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
                signal_handler_options=SignalHandlerOptions.NO)
     nodes = []
     try:
-        def make(cls, name, cli_args=()):
-            node = cls(context=context, cli_args=list(cli_args), use_global_arguments=False,
-                       parameter_overrides=overrides_for(name, merged_for(name),
-                                                         extra.get(name)))
-            nodes.append(node)
-            return node
-
-        plant = make(PlantNode, 'plant')
-        # Without a compensator the task's trajectory is the controller's reference.
-        make(TrajectoryNode, 'trajectory', [] if use_compensator else REMAP_TO_CONTROLLER)
-        controller = make(ControllerNode, 'controller')
-        if use_compensator:
-            make(CompensatorNode, 'compensator')
+        for run in spec.runs:
+            given = [Parameter(name, value=value)
+                     for name, value in extra.get(run.name, {}).items()]
+            try:
+                nodes.append(node_class(run.name)(
+                    context=context, cli_args=run.ros_args(), use_global_arguments=False,
+                    parameter_overrides=given))
+            except _rclpy.RCLError as exc:
+                raise ConfigurationError(f'{run.name}: {ros_error_line(exc)}') from None
+        by_name = {node.get_name(): node for node in nodes}
+        plant, controller = by_name['plant'], by_name['controller']
         probe = None
         if record:
             probe = Probe(plant.config.period, context=context)
@@ -137,16 +130,17 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
         if not plant.done.done():
             raise TimeoutError(f'graph did not finish {duration} s of sim time in {timeout} s')
         # Let the probe take the last messages of the final step.
+        required = set(REQUIRED) | ({CORRECTION, DESIRED_TRAJECTORY} if spec.compensator
+                                    else set())
         deadline = time.perf_counter() + 1.0
         n = plant.total_steps
         while (record and time.perf_counter() < deadline
-               and not _complete(probe, n - 1, use_compensator)):
+               and not required <= set(probe.rows.get(n - 1, {}))):
             ex.spin_once(timeout_sec=0.01)
         threshold = controller.config.contact_threshold
-        result = _series(probe, plant, n, use_compensator, threshold) if record else None
+        result = _series(probe, plant, n, required, threshold) if record else None
         ex.shutdown()
-        counters = {node.get_name(): dict(node.counters) for node in nodes
-                    if hasattr(node, 'counters')}
+        counters = {node.get_name(): node.report() for node in nodes if node is not probe}
         return GraphRun(result=result, wall_time=wall, steps=n, counters=counters,
                         sim_time=n * plant.config.period)
     finally:
@@ -157,37 +151,26 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
         rclpy.try_shutdown(context=context)
 
 
-def _required(with_compensator):
-    return set(REQUIRED) | ({CORRECTION, DESIRED_TRAJECTORY} if with_compensator else set())
-
-
-def _complete(probe, k, with_compensator):
-    return _required(with_compensator) <= set(probe.rows.get(k, {}))
-
-
-def _series(probe, plant, n, with_correction, threshold):
+def _series(probe, plant, n, required, threshold):
+    """Return the SimulationResult of the probe's messages of steps 0 .. n-1."""
     arm = TwoLinkArm(plant.config.arm)
     rows = []
     for k in range(n):
-        if not _complete(probe, k, with_correction):
-            missing = sorted(_required(with_correction) - set(probe.rows.get(k, {})))
-            raise RuntimeError(f'step {k}: no message on {", ".join(missing)}')
-        r = probe.rows[k]
+        r = probe.rows.get(k, {})
+        if not required <= set(r):
+            raise RuntimeError(f'step {k}: no message on {", ".join(sorted(required - set(r)))}')
         desired = r.get(DESIRED_TRAJECTORY, r[REFERENCE_TRAJECTORY])
-        js, wr = r[JOINT_STATES], r[WRENCH]
+        js, force = r[JOINT_STATES], r[WRENCH].wrench.force
         q = tuple(js.position)
-        x, y = arm.forward_kinematics(q)
-        phi = (r[CORRECTION].vector.y, r[CORRECTION].vector.x) if with_correction else (0.0, 0.0)
-        rows.append((probe.steps.time(k), *q, *js.velocity, wr.wrench.force.x,
-                     wr.wrench.force.y, x, y,
+        correction = r.get(CORRECTION)
+        phi = (correction.vector.y, correction.vector.x) if correction else (0.0, 0.0)
+        rows.append((probe.steps.time(k), *q, *js.velocity, force.x, force.y,
+                     *arm.forward_kinematics(q),
                      *reference_array(reference_from_msg(desired)),
                      *reference_array(reference_from_msg(r[REFERENCE_TRAJECTORY])),
-                     r[TARGET_WRENCH].wrench.force.x, *r[JOINT_COMMAND].effort, *phi))
-    a = np.array(rows, dtype=float).reshape(n, 26)
-    return SimulationResult(t=a[:, 0], q=a[:, 1:3], qd=a[:, 3:5], force=a[:, 5:7],
-                            tool=a[:, 7:9], desired=a[:, 9:15], reference=a[:, 15:21],
-                            desired_force=a[:, 21], tau=a[:, 22:24], phi=a[:, 24:26],
-                            contact=a[:, 5] > threshold)
+                     r[TARGET_WRENCH].wrench.force.x, *r[JOINT_COMMAND].effort, *phi,
+                     force.x > threshold))
+    return SimulationResult.from_rows(rows, NAMES)
 
 
 def main(args=None):
@@ -211,7 +194,7 @@ def main(args=None):
         run = run_graph(ns.scenario, ns.duration, param_files=ns.params_file,
                         executor=ns.executor)
     except (ConfigurationError, TimeoutError) as exc:
-        print(f'graph: {exc}', file=sys.stderr)
+        print(f'graph: error: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print('graph: interrupted', file=sys.stderr)

@@ -1,0 +1,49 @@
+# shellcheck shell=bash
+# What every script of scripts/ shares: one-line errors, --help from its own header, and the
+# set-up preamble. Sourced right after `set -euo pipefail`, then `nnref_script NAME`.
+
+NNREF_SCRIPT=nnref
+NNREF_REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+
+# nnref_script NAME: the name that prefixes this script's messages ('[NAME] ...').
+nnref_script() {
+  NNREF_SCRIPT="$1"
+}
+
+# fail MESSAGE...: one line '[NAME] error: MESSAGE' on stderr, exit 2 (a user mistake).
+fail() {
+  echo "[$NNREF_SCRIPT] error: $*" >&2
+  exit 2
+}
+
+# nnref_usage: print the running script's header, the comment block after its shebang.
+nnref_usage() {
+  awk 'NR == 1 {next} /^#/ {sub(/^# ?/, ""); print; next} {exit}' "$0"
+}
+
+# nnref_prepare: set up (scripts/setup.sh; its output is shown only when it fails), source
+# scripts/env.sh and scripts/lib/graph.sh, and change to the repository root.
+nnref_prepare() {
+  local log
+  log="$(mktemp "${TMPDIR:-/tmp}/nnref-setup.XXXXXX")"
+  if ! "$NNREF_REPO/scripts/setup.sh" >"$log" 2>&1; then
+    cat "$log" >&2
+    rm -f "$log"
+    fail 'scripts/setup.sh failed (output above)'
+  fi
+  rm -f "$log"
+  # shellcheck source=scripts/env.sh
+  source "$NNREF_REPO/scripts/env.sh"
+  # shellcheck source=scripts/lib/graph.sh
+  source "$NNREF_REPO/scripts/lib/graph.sh"
+  cd "$NNREF_REPO" || exit 2
+}
+
+# nnref_check_scenario NAME [--cells|--demo]: fail unless NAME is one of the scenarios that
+# `python -m nnref.nodes.graph.spec scenarios` lists (after nnref_prepare).
+nnref_check_scenario() {
+  local name="$1" names
+  shift
+  names="$(python -m nnref.nodes.graph.spec scenarios "$@")"
+  grep -qxF -- "$name" <<<"$names" || fail "unknown scenario '$name' ($(paste -sd, - <<<"$names" | sed 's/,/, /g'))"
+}

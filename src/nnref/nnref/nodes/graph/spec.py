@@ -1,0 +1,251 @@
+"""The graph, specified once: which nodes run, with which files, remaps and start counts.
+
+ROS-free. ``graph(scenario, ...)`` returns the node runs of a scenario in start order, each
+with its ``--ros-args`` (parameter files, remaps, parameters). The in-process runner
+(``in_process.run_graph``) hands those very arguments to rclpy; the scripts get them from the
+command line of this module (``nnref_start_graph`` in scripts/lib/graph.sh). Everything else
+is derived here from the scenario presets (``core.scenarios``) and the wiring
+(``interface.topics.ENDPOINTS``):
+
+- scenario -> files: ``config/<node>.yaml``, then the cell's overlay
+  (``config/scenarios/<cell>.yaml``), then ``compensated.yaml`` for a compensated scenario;
+- without a compensator the task's trajectory is remapped onto the controller's reference;
+- the plant's ``lockstep.wait_for_subscribers``: every /joint_states subscriber of the graph
+  (nodes started elsewhere included), the recorder and any extra ones (a probe);
+- the recorder's ``wait_for_topics``: the recorded topics the graph publishes.
+
+Command line (for scripts): ``python -m nnref.nodes.graph.spec scenarios [--cells]`` prints
+scenario names; ``... launch --scenario NAME [options]`` prints, per node to start, its name and
+its arguments, each ended by a NUL byte, a node ended by an empty field.
+"""
+
+import argparse
+from dataclasses import dataclass
+import importlib
+import os
+import sys
+
+from nnref.core.scenarios import CELLS, SCENARIO_NAMES
+from nnref.nodes.interface.topics import (
+    CLOCK,
+    DEFAULT_RECORDED_TOPICS,
+    DESIRED_TRAJECTORY,
+    DIAGNOSTICS,
+    ENDPOINTS,
+    REFERENCE_TRAJECTORY,
+    STEP_CLOCK,
+)
+
+NODE_CLASSES = {
+    'plant': 'nnref.nodes.plant_node:PlantNode',
+    'controller': 'nnref.nodes.controller_node:ControllerNode',
+    'trajectory': 'nnref.nodes.trajectory_node:TrajectoryNode',
+    'compensator': 'nnref.nodes.compensator_node:CompensatorNode',
+    'recorder': 'nnref.nodes.recorder_node:RecorderNode',
+}
+START_ORDER = ('recorder', 'controller', 'compensator', 'trajectory', 'plant')
+"""Processes start in this order: the plant last, it waits for the others."""
+COMPENSATED_FILE = 'compensated.yaml'
+DEMO_SCENARIOS = ('nominal', 'uncertain', 'compensated')
+"""The paper's three runs (scripts/demo.sh)."""
+CELL_NAMES = tuple(name for name in SCENARIO_NAMES if name not in CELLS)
+"""The scenarios without a compensator: the robot cells (scripts/cell.sh)."""
+REMAPS_WITHOUT_COMPENSATOR = {'trajectory': ((DESIRED_TRAJECTORY, REFERENCE_TRAJECTORY),)}
+"""Without a compensator the task's trajectory is the controller's reference."""
+PROCESS_START_DELAY = 1.0
+"""s the plant of separate processes waits, once its subscribers are there, for the rest."""
+
+
+class SpecError(ValueError):
+    """A graph that cannot be specified (unknown scenario or node); the message is one line."""
+
+
+def node_class(name):
+    """Return the node class of node ``name`` (imports it: needs rclpy)."""
+    module, _, cls = NODE_CLASSES[name].partition(':')
+    return getattr(importlib.import_module(module), cls)
+
+
+def config_dir():
+    """Return the directory of the package's parameter files (installed share, else source)."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        share = os.path.join(get_package_share_directory('nnref'), 'config')
+        if os.path.isdir(share):
+            return share
+    except (ImportError, LookupError, OSError, ValueError):
+        pass
+    here = os.path.dirname(os.path.abspath(__file__))
+    return os.path.normpath(os.path.join(here, '..', '..', '..', '..', '..', 'config'))
+
+
+def check_scenario(name):
+    """Return ``name`` if it is a scenario preset; raise SpecError naming the choices."""
+    if name not in SCENARIO_NAMES:
+        raise SpecError(f"unknown scenario '{name}'; choose one of {', '.join(SCENARIO_NAMES)}")
+    return name
+
+
+def scenario_files(scenario):
+    """Return the overlay file names of ``scenario`` (in config/scenarios/), in load order."""
+    check_scenario(scenario)
+    if scenario in CELLS:
+        return (f'{CELLS[scenario]}.yaml', COMPENSATED_FILE)
+    return (f'{scenario}.yaml',)
+
+
+def node_param_files(node, scenario, directory=None):
+    """Return the parameter files of ``node`` in ``scenario``: its own, then the overlays."""
+    d = directory or config_dir()
+    overlays = scenario_files(scenario)
+    if node == 'recorder':
+        overlays = ()
+    return (os.path.join(d, f'{node}.yaml'),
+            *(os.path.join(d, 'scenarios', f) for f in overlays))
+
+
+def ros_value(value):
+    """Return ``value`` as the text of a ``-p name:=value`` argument (YAML)."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (tuple, list)):
+        return '[' + ','.join(ros_value(v) for v in value) + ']'
+    if isinstance(value, str):
+        return "'" + value.replace("'", "''") + "'"  # a YAML string, whatever it looks like
+    return repr(value)
+
+
+@dataclass(frozen=True)
+class NodeRun:
+    """One node of a graph: its name (= executable) and its ROS arguments.
+
+    files: parameter files in load order; remaps: (from, to) topic pairs; parameters:
+    (name, value) pairs given after the files (they win over them).
+    """
+
+    name: str
+    files: tuple
+    remaps: tuple = ()
+    parameters: tuple = ()
+
+    def ros_args(self):
+        """Return the arguments after the executable: ``--ros-args --params-file ...``."""
+        args = ['--ros-args']
+        for path in self.files:
+            args += ['--params-file', path]
+        for source, target in self.remaps:
+            args += ['-r', f'{source}:={target}']
+        for name, value in self.parameters:
+            args += ['-p', f'{name}:={ros_value(value)}']
+        return args
+
+
+@dataclass(frozen=True)
+class Graph:
+    """The nodes of one run, in start order; ``compensator``: the graph has one."""
+
+    scenario: str
+    compensator: bool
+    runs: tuple
+
+    def run(self, name):
+        """Return the NodeRun of node ``name``."""
+        for run in self.runs:
+            if run.name == name:
+                return run
+        raise SpecError(f'node {name} is not started in this graph')
+
+
+def graph(scenario, *, timing='lockstep', compensator=None, start=None, record=None,
+          overwrite=False, extra_subscribers=0, processes=True, files=None, directory=None):
+    """Return the Graph of ``scenario``.
+
+    compensator: None = when the scenario has one; True/False forces it (a cell with a
+    compensator in front, started elsewhere). start: the nodes to start (default: all of the
+    graph; the others are expected to be started elsewhere, and are counted as subscribers).
+    record: bag path: a recorder is started too (overwrite: replace an existing bag).
+    extra_subscribers: more /joint_states subscribers to wait for (a probe). processes: the
+    nodes run as separate processes (the plant then also waits ``PROCESS_START_DELAY``).
+    files: parameter files for every node instead of its own and the scenario's.
+    directory: where the parameter files are (default: ``config_dir()``).
+    """
+    check_scenario(scenario)
+    with_compensator = scenario in CELLS if compensator is None else bool(compensator)
+    members = [name for name in ENDPOINTS if with_compensator or name != 'compensator']
+    started = members if start is None else list(start)
+    unknown = [name for name in started if name not in members]
+    if unknown:
+        raise SpecError(f"node {', '.join(unknown)} is not in the graph of '{scenario}' "
+                        f"({', '.join(members)})")
+    remaps = {} if with_compensator else REMAPS_WITHOUT_COMPENSATOR
+    subscribers = sum(STEP_CLOCK in ENDPOINTS[name].subscribes for name in members)
+    published = [_remapped(topic, remaps.get(name, ()))
+                 for name in members for topic in ENDPOINTS[name].publishes]
+    runs = {}
+    if record:
+        waits = [t for t in DEFAULT_RECORDED_TOPICS
+                 if t in published and t not in (STEP_CLOCK, CLOCK, DIAGNOSTICS)]
+        runs['recorder'] = NodeRun('recorder', _files('recorder', scenario, files, directory),
+                                   parameters=(('output', record), ('overwrite', overwrite),
+                                               ('wait_for_topics', waits)))
+        subscribers += 1
+    for name in started:
+        parameters = [('timing', timing)]
+        if name == 'plant':
+            parameters.append(('lockstep.wait_for_subscribers', subscribers + extra_subscribers))
+            if processes:
+                parameters.append(('start_delay', PROCESS_START_DELAY))
+        runs[name] = NodeRun(name, _files(name, scenario, files, directory),
+                             remaps=remaps.get(name, ()), parameters=tuple(parameters))
+    return Graph(scenario, with_compensator,
+                 tuple(runs[name] for name in START_ORDER if name in runs))
+
+
+def _remapped(topic, remaps):
+    return dict(remaps).get(topic, topic)
+
+
+def _files(name, scenario, files, directory):
+    if files is not None and name != 'recorder':
+        return tuple(files)
+    return node_param_files(name, scenario, directory)
+
+
+def main(argv=None):
+    """Command line (see the module docstring); exit 2 with one line on a bad argument."""
+    parser = argparse.ArgumentParser(prog='python -m nnref.nodes.graph.spec')
+    sub = parser.add_subparsers(dest='command', required=True)
+    names = sub.add_parser('scenarios', help='print the scenario names, one per line')
+    names.add_argument('--cells', action='store_true', help='only those without compensator')
+    names.add_argument('--demo', action='store_true', help="only the demo's scenarios")
+    launch = sub.add_parser('launch', help='print the nodes to start and their arguments')
+    launch.add_argument('--scenario', required=True)
+    launch.add_argument('--timing', default='lockstep', choices=('lockstep', 'realtime'))
+    launch.add_argument('--compensator', default='auto', choices=('auto', 'yes', 'no'))
+    launch.add_argument('--start', help='comma-separated nodes to start (default: all)')
+    launch.add_argument('--record', help='bag to record (starts a recorder)')
+    launch.add_argument('--overwrite', action='store_true', help='replace an existing bag')
+    launch.add_argument('--extra-subscribers', type=int, default=0)
+    launch.add_argument('--config', help='directory of the parameter files')
+    ns = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    if ns.command == 'scenarios':
+        chosen = CELL_NAMES if ns.cells else DEMO_SCENARIOS if ns.demo else SCENARIO_NAMES
+        print('\n'.join(chosen))
+        return 0
+    try:
+        spec = graph(ns.scenario, timing=ns.timing,
+                     compensator={'auto': None, 'yes': True, 'no': False}[ns.compensator],
+                     start=ns.start.split(',') if ns.start else None, record=ns.record,
+                     overwrite=ns.overwrite, extra_subscribers=ns.extra_subscribers,
+                     directory=ns.config and os.path.abspath(ns.config))
+    except SpecError as exc:
+        print(f'{parser.prog}: error: {exc}', file=sys.stderr)
+        return 2
+    out = sys.stdout
+    for run in spec.runs:
+        out.write(''.join(f'{word}\0' for word in (run.name, *run.ros_args(), '')))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

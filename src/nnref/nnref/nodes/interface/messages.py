@@ -1,0 +1,184 @@
+"""The interface's messages: types per topic, frames, the step clock and the conversions.
+
+Every message of the graph is converted here, at the node edge, and nowhere else. The
+``*_msg`` functions build a message, or fill ``into`` (a message of the same kind built by them
+before) in place: a node keeps one message per publisher and refills it every step, since
+``publish`` serializes it at once (building the nested messages anew cost more than the rest
+of a node's step).
+"""
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Transform, Twist, Vector3Stamped, WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from nnref.core.signals import Measurement, ReferencePoint
+from nnref.nodes.interface.topics import (
+    CLOCK,
+    CORRECTION,
+    DESIRED_TRAJECTORY,
+    DIAGNOSTICS,
+    JOINT_COMMAND,
+    JOINT_STATES,
+    REFERENCE_TRAJECTORY,
+    TARGET_WRENCH,
+    WRENCH,
+)
+
+BASE_FRAME = 'base_link'
+TOOL_FRAME = 'tool0'
+JOINT_NAMES = ('joint1', 'joint2')
+
+MESSAGE_TYPES = {
+    CLOCK: Clock,
+    JOINT_STATES: JointState,
+    WRENCH: WrenchStamped,
+    DESIRED_TRAJECTORY: MultiDOFJointTrajectory,
+    REFERENCE_TRAJECTORY: MultiDOFJointTrajectory,
+    TARGET_WRENCH: WrenchStamped,
+    JOINT_COMMAND: JointState,
+    CORRECTION: Vector3Stamped,
+    DIAGNOSTICS: DiagnosticArray,
+}
+"""Topic -> message class (the classes ``topics.INTERFACE_TYPES`` names)."""
+
+
+class StepClock:
+    """Conversion between control-step indices k, sim time t_k = k * period and stamps."""
+
+    def __init__(self, period):
+        """Use the control ``period`` [s]."""
+        self.period = period
+        self._period_ns = int(round(period * 1e9))
+        self._stamped = (None, None)  # the last (k, Time) of stamp()
+
+    def stamp(self, k):
+        """Return the builtin_interfaces/Time of step k (do not modify it: it is reused)."""
+        last, stamp = self._stamped
+        if k != last:
+            ns = k * self._period_ns
+            stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+            self._stamped = (k, stamp)
+        return stamp
+
+    def index(self, stamp):
+        """Return the step index k of a stamp (the nearest step)."""
+        return self.locate(stamp)[0]
+
+    def locate(self, stamp):
+        """Return (k, offset): the nearest step and how far the stamp is from it [ns]."""
+        ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        k = (ns + self._period_ns // 2) // self._period_ns
+        return k, ns - k * self._period_ns
+
+    def time(self, k):
+        """Return t_k = k * period [s], computed exactly like the core plant does."""
+        return k * self.period
+
+
+def _stamp(header, stamp):
+    t = header.stamp
+    t.sec, t.nanosec = stamp.sec, stamp.nanosec
+
+
+def clock_msg(stamp, into=None):
+    """Return the /clock message of one step."""
+    if into is None:
+        into = Clock()
+    t = into.clock
+    t.sec, t.nanosec = stamp.sec, stamp.nanosec
+    return into
+
+
+def joint_state_msg(stamp, q, qd, effort, into=None):
+    """Return the /joint_states message of one step."""
+    if into is None:
+        into = JointState(name=list(JOINT_NAMES), position=[0.0, 0.0], velocity=[0.0, 0.0],
+                          effort=[0.0, 0.0])
+    _stamp(into.header, stamp)
+    into.position[0], into.position[1] = float(q[0]), float(q[1])
+    into.velocity[0], into.velocity[1] = float(qd[0]), float(qd[1])
+    into.effort[0], into.effort[1] = float(effort[0]), float(effort[1])
+    return into
+
+
+def joint_command_msg(stamp, tau, into=None):
+    """Return the /controller/joint_command message (effort only)."""
+    if into is None:
+        into = JointState(name=list(JOINT_NAMES), effort=[0.0, 0.0])
+    _stamp(into.header, stamp)
+    into.effort[0], into.effort[1] = float(tau[0]), float(tau[1])
+    return into
+
+
+def wrench_msg(stamp, force, into=None):
+    """Return the /ft_sensor/wrench message: force the tool exerts on the wall, base frame."""
+    if into is None:
+        into = WrenchStamped()
+        into.header.frame_id = BASE_FRAME
+    _stamp(into.header, stamp)
+    f = into.wrench.force
+    f.x, f.y = float(force[0]), float(force[1])
+    return into
+
+
+def target_wrench_msg(stamp, desired_force, into=None):
+    """Return the /controller/target_wrench message (F_d along x)."""
+    return wrench_msg(stamp, (desired_force, 0.0), into)
+
+
+def correction_msg(stamp, phi_p, phi_f, into=None):
+    """Return the /compensator/correction message: x = phi_f, y = phi_p."""
+    if into is None:
+        into = Vector3Stamped()
+        into.header.frame_id = BASE_FRAME
+    _stamp(into.header, stamp)
+    v = into.vector
+    v.x, v.y = float(phi_f), float(phi_p)
+    return into
+
+
+def trajectory_msg(stamp, ref, into=None):
+    """Return a one-point MultiDOFJointTrajectory holding a ReferencePoint."""
+    if into is None:
+        into = MultiDOFJointTrajectory(joint_names=[TOOL_FRAME])
+        into.header.frame_id = BASE_FRAME
+        tf = Transform()
+        tf.rotation.w = 1.0
+        into.points = [MultiDOFJointTrajectoryPoint(transforms=[tf], velocities=[Twist()],
+                                                    accelerations=[Twist()])]
+    _stamp(into.header, stamp)
+    p = into.points[0]
+    tr, vel, acc = p.transforms[0].translation, p.velocities[0].linear, p.accelerations[0].linear
+    tr.x, tr.y = float(ref.x), float(ref.y)
+    vel.x, vel.y = float(ref.vx), float(ref.vy)
+    acc.x, acc.y = float(ref.ax), float(ref.ay)
+    return into
+
+
+def reference_from_msg(msg):
+    """Return the ReferencePoint of a one-point trajectory; ValueError if it is malformed."""
+    if len(msg.points) != 1 or len(msg.points[0].transforms) != 1:
+        raise ValueError('expected exactly one point with one transform')
+    p = msg.points[0]
+    tr = p.transforms[0].translation
+    vel = p.velocities[0].linear if p.velocities else None
+    acc = p.accelerations[0].linear if p.accelerations else None
+    return ReferencePoint(x=tr.x, y=tr.y,
+                          vx=vel.x if vel else 0.0, vy=vel.y if vel else 0.0,
+                          ax=acc.x if acc else 0.0, ay=acc.y if acc else 0.0)
+
+
+def joint_state_valid(msg):
+    """Return True if a /joint_states message has the two positions and velocities we need."""
+    return len(msg.position) == 2 and len(msg.velocity) == 2
+
+
+def measurement_from_msgs(t, joint_state, wrench):
+    """Return the core Measurement of one step from /joint_states and /ft_sensor/wrench."""
+    effort = tuple(joint_state.effort) if len(joint_state.effort) == 2 else (0.0, 0.0)
+    position, velocity, force = joint_state.position, joint_state.velocity, wrench.wrench.force
+    return Measurement(t=t, q=(position[0], position[1]), qd=(velocity[0], velocity[1]),
+                       force=(force.x, force.y), effort=effort)

@@ -1,0 +1,63 @@
+"""The public topic interface of the graph: names, message types, who publishes what.
+
+ROS-free (the bag writer and the analysis read it without rclpy). ``ENDPOINTS`` is the graph's
+wiring, written once: the nodes create their publishers and subscriptions from it
+(``nnref.nodes.runtime.node``), the launcher derives subscriber counts and remaps from it
+(``nnref.nodes.graph.spec``) and the messaging floor of the benchmark exchanges exactly these
+topics (``nnref.bench.messaging_floor``).
+"""
+
+from dataclasses import dataclass
+
+CLOCK = '/clock'
+JOINT_STATES = '/joint_states'
+WRENCH = '/ft_sensor/wrench'
+DESIRED_TRAJECTORY = '/desired_trajectory'
+REFERENCE_TRAJECTORY = '/controller/reference_trajectory'
+TARGET_WRENCH = '/controller/target_wrench'
+JOINT_COMMAND = '/controller/joint_command'
+CORRECTION = '/compensator/correction'
+DIAGNOSTICS = '/diagnostics'
+
+INTERFACE_TYPES = {
+    CLOCK: 'rosgraph_msgs/msg/Clock',
+    JOINT_STATES: 'sensor_msgs/msg/JointState',
+    WRENCH: 'geometry_msgs/msg/WrenchStamped',
+    DESIRED_TRAJECTORY: 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+    REFERENCE_TRAJECTORY: 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+    TARGET_WRENCH: 'geometry_msgs/msg/WrenchStamped',
+    JOINT_COMMAND: 'sensor_msgs/msg/JointState',
+    CORRECTION: 'geometry_msgs/msg/Vector3Stamped',
+    DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+}
+"""Topic name -> ROS 2 type name ('pkg/msg/Type') of every interface topic."""
+
+DEFAULT_RECORDED_TOPICS = tuple(topic for topic in INTERFACE_TYPES if topic != CLOCK)
+"""Topics recorded by default: the interface without /clock (every stamp already is sim time)."""
+
+
+@dataclass(frozen=True)
+class Endpoints:
+    """The step topics of one graph node: what it subscribes to and what it publishes.
+
+    ``publishes`` is in the order the node publishes them within a step. Every graph node also
+    publishes /diagnostics and, on sim time, subscribes to /clock (rclpy's time source).
+    """
+
+    subscribes: tuple
+    publishes: tuple
+
+
+ENDPOINTS = {
+    'plant': Endpoints(subscribes=(JOINT_COMMAND,), publishes=(CLOCK, JOINT_STATES, WRENCH)),
+    'trajectory': Endpoints(subscribes=(JOINT_STATES,),
+                            publishes=(TARGET_WRENCH, DESIRED_TRAJECTORY)),
+    'compensator': Endpoints(subscribes=(JOINT_STATES, WRENCH, DESIRED_TRAJECTORY, TARGET_WRENCH),
+                             publishes=(CORRECTION, REFERENCE_TRAJECTORY)),
+    'controller': Endpoints(subscribes=(JOINT_STATES, WRENCH, REFERENCE_TRAJECTORY, TARGET_WRENCH),
+                            publishes=(JOINT_COMMAND,)),
+}
+"""The lockstep graph's nodes in the order they act within a step, with their step topics."""
+
+STEP_CLOCK = JOINT_STATES
+"""The topic that starts a step: the plant publishes step k, every node answers it."""

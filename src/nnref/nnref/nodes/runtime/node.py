@@ -1,0 +1,245 @@
+"""What every nnref node shares: parameters into config, step topics, clock, diagnostics.
+
+``ConfiguredNode`` (every node, the recorder included): its configuration is declared once, as
+dataclasses (``nnref.core.schema``), and becomes its ROS parameters. ``NnrefNode`` (the graph's
+nodes) adds the step topics of ``interface.topics.ENDPOINTS``, the step clock, the lockstep
+join and /diagnostics.
+"""
+
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from nnref.core.schema import param
+from nnref.nodes.interface.messages import joint_state_valid, MESSAGE_TYPES, StepClock
+from nnref.nodes.interface.qos import STEP_QOS
+from nnref.nodes.interface.topics import DIAGNOSTICS, ENDPOINTS
+from nnref.nodes.runtime.join import StepJoin
+from nnref.nodes.runtime.parameters import declare_config, reject_unknown
+
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+TIMING_MODES = ('lockstep', 'realtime')
+
+
+def timing_param():
+    """Declare the 'timing' option every graph node has (one spec for all)."""
+    return param('lockstep', 'lockstep: wait for every step; realtime: a wall-clock period',
+                 choices=TIMING_MODES)
+
+
+class ConfiguredNode(Node):
+    """A Node whose parameters are the leaves of its configuration dataclasses.
+
+    A subclass names itself (``NAME``, the node and executable name) and its configuration:
+    ``CONFIG`` (a core configuration class, its parameters under
+    ``PREFIX``; None when the node has none) and ``OPTIONS`` (the node's own options), and
+    calls ``configure()``. Sim time is on by default (the plant's /clock). Keyword arguments
+    go to rclpy's Node (``context``, ``parameter_overrides``, ``cli_args``), so tests build
+    nodes in one process.
+    """
+
+    NAME = None
+    CONFIG = None
+    OPTIONS = None
+    PREFIX = ''
+
+    def __init__(self, **kwargs):
+        """Create node ``NAME``; sim time is on unless a parameter override says otherwise."""
+        overrides = list(kwargs.pop('parameter_overrides', None) or [])
+        if not any(p.name == 'use_sim_time' for p in overrides):
+            overrides.append(Parameter('use_sim_time', value=True))
+        super().__init__(self.NAME, parameter_overrides=overrides, **kwargs)
+
+    def configure(self):
+        """Declare ``CONFIG`` and ``OPTIONS``; return (config, options) or raise one line.
+
+        Parameters given to the node that it does not declare are refused.
+        """
+        config = declare_config(self, self.CONFIG, self.PREFIX) if self.CONFIG else None
+        options = declare_config(self, self.OPTIONS)
+        reject_unknown(self, ('use_sim_time',))
+        return config, options
+
+    def shutdown(self):
+        """Release resources before destruction (subclasses extend)."""
+
+
+class NnrefNode(ConfiguredNode):
+    """A graph node: step topics from ``ENDPOINTS[name]``, step clock, /diagnostics.
+
+    ``OPTIONS`` has ``timing`` and, unless ``CONFIG`` has it, ``period``.
+    """
+
+    def __init__(self, **kwargs):
+        """Create node ``NAME`` and the publishers of its step topics (``self.out[topic]``)."""
+        super().__init__(**kwargs)
+        self.endpoints = ENDPOINTS[self.NAME]
+        self.counters = {}
+        self.measurements = {}  # name -> float, published with the counters (3 decimals)
+        self.faults = {}
+        self.join = None
+        self._published_step = -1
+        self._sensor_fault = None  # (fault, consequence, level) of watch_sensors
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        self.out = {topic: self.create_publisher(MESSAGE_TYPES[topic], topic, STEP_QOS)
+                    for topic in self.endpoints.publishes}
+        self.wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
+
+    def configure(self):
+        """Declare the configuration; set up timing, step clock and the diagnostics timer."""
+        config, options = super().configure()
+        period = getattr(config, 'period', None) or options.period
+        self.lockstep = options.timing == 'lockstep'
+        self.steps = StepClock(period)
+        self.create_timer(1.0, self.publish_diagnostics, clock=self.wall_clock)
+        # Also warms the logger up: rclpy's first log call looks its caller up through every
+        # loaded module's path (measured 7-17 ms), which must not happen in the first cycles.
+        self.get_logger().info(f'{options.timing} timing, period {period} s')
+        return config, options
+
+    def subscribe(self, handlers):
+        """Subscribe ``handlers[topic](msg)`` to every step topic this node subscribes to."""
+        if set(handlers) != set(self.endpoints.subscribes):
+            raise ValueError(f'{self.get_name()} subscribes to {self.endpoints.subscribes}, '
+                             f'handlers given for {tuple(handlers)}')
+        for topic in self.endpoints.subscribes:
+            self.create_subscription(MESSAGE_TYPES[topic], topic, handlers[topic], STEP_QOS)
+
+    def join_steps(self, compute, *, required=None, jump=None):
+        """Create ``self.join``, the StepJoin of this node's subscriptions (see ``StepJoin``)."""
+        self.join = StepJoin(self.endpoints.subscribes, compute, self.publish_answer,
+                             jump=jump, required=required)
+        return self.join
+
+    @staticmethod
+    def publish_answer(answer):
+        """Publish a step's answer: (publisher, message) pairs, in order."""
+        for publisher, msg in answer:
+            publisher.publish(msg)
+
+    @property
+    def last_step(self):
+        """The last step this node answered (the plant: published); -1 before the first."""
+        return self.join.last_step if self.join is not None else self._published_step
+
+    @last_step.setter
+    def last_step(self, k):
+        self._published_step = k
+
+    def watch_sensors(self, timeout, fault, consequence, level):
+        """Latch ``fault`` when no /joint_states arrived for ``timeout`` wall seconds.
+
+        ``sensor_step`` sees every joint state; the check runs on a 0.1 s wall timer.
+        """
+        self._sensor_timeout = timeout
+        self._sensor_fault = (fault, consequence, level)
+        self._last_sensor_wall = None
+        self.wall_timer(0.1, self._check_sensors)
+
+    def sensor_step(self, msg, need_state=True):
+        """Return the step of a /joint_states message after what every node checks on one.
+
+        Off-grid stamps and step gaps are reported; the sensor watchdog (``watch_sensors``)
+        sees the message and clears its fault. need_state: return None (counted as
+        'joint_states_rejected') for a message without two positions and velocities.
+        """
+        k = self.step_of(msg.header.stamp)
+        if need_state and not joint_state_valid(msg):
+            self.count('joint_states_rejected')
+            return None
+        watched = self._sensor_fault is not None
+        if watched:
+            self._last_sensor_wall = time.monotonic()
+        self.note_sensor_step(k)
+        if watched:
+            self.clear_fault(self._sensor_fault[0])
+        return k
+
+    def _check_sensors(self):
+        last = self._last_sensor_wall
+        if last is not None and time.monotonic() - last > self._sensor_timeout:
+            fault, consequence, level = self._sensor_fault
+            self.count('sensor_timeouts')
+            self.set_fault(fault, f'no /joint_states for {self._sensor_timeout} s '
+                           f'(last step {self.last_step}): {consequence}', level=level)
+            self._last_sensor_wall = None
+
+    def step_of(self, stamp):
+        """Return the step index of a stamp; report a stamp off this node's step grid."""
+        k, offset = self.steps.locate(stamp)
+        if offset:
+            self.count('off_grid_stamps')
+            self.set_fault('period_mismatch', f'stamp {stamp.sec}.{stamp.nanosec:09d} s is not '
+                           f'on the {self.steps.period} s step grid: every node needs the same '
+                           "'period'", level=ERROR)
+        return k
+
+    def note_sensor_step(self, k):
+        """Report a gap between consecutive /joint_states steps (another period, lost steps)."""
+        previous = getattr(self, '_sensor_step_seen', None)
+        if previous is not None and k > previous + 1:
+            self.count('step_gaps')
+            self.set_fault('step_gap', f'/joint_states jumped from step {previous} to {k}: '
+                           "a different 'period' in the plant, or lost steps", level=WARN)
+        if previous is None or k != previous:
+            self._sensor_step_seen = k
+
+    def wall_timer(self, period, callback):
+        """Create a timer on the steady wall clock (it runs whatever sim time does)."""
+        return self.create_timer(period, callback, clock=self.wall_clock)
+
+    @staticmethod
+    def wall_now():
+        """Return steady wall-clock time [s] (the clock of ``wall_timer``)."""
+        return time.monotonic()
+
+    def count(self, key, n=1):
+        """Increment counter ``key`` reported in /diagnostics."""
+        self.counters[key] = self.counters.get(key, 0) + n
+
+    def report(self):
+        """Return every counter of this node: its own, the join's and ``core_counters()``."""
+        counters = dict(self.counters)
+        if self.join is not None:
+            for key, n in (('duplicates_answered', self.join.repeats),
+                           ('time_jumps', self.join.jumps)):
+                if n:
+                    counters[key] = n
+        counters.update(self.core_counters())
+        return counters
+
+    def core_counters(self):
+        """Return the counters kept by the core objects the node runs (subclasses extend)."""
+        return {}
+
+    def set_fault(self, key, message, level=ERROR):
+        """Latch a fault and report it at once."""
+        first = key not in self.faults
+        self.faults[key] = (level, message)
+        if first:
+            self.get_logger().warning(f'{key}: {message}')
+            self.publish_diagnostics()
+
+    def clear_fault(self, key):
+        """Clear a latched fault and report it at once."""
+        if key in self.faults:
+            del self.faults[key]
+            self.get_logger().info(f'{key} cleared')
+            self.publish_diagnostics()
+
+    def publish_diagnostics(self):
+        """Publish this node's health, faults and counters, stamped with its last step."""
+        level = max([OK] + [lv for lv, _ in self.faults.values()])
+        message = '; '.join(f'{k}: {m}' for k, (_, m) in sorted(self.faults.items())) or 'ok'
+        status = DiagnosticStatus(level=level, name=self.get_name(), message=message,
+                                  hardware_id='nnref')
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in sorted(self.report().items())]
+        status.values += [KeyValue(key=k, value=f'{v:.3f}')
+                          for k, v in sorted(self.measurements.items())]
+        status.values.append(KeyValue(key='last_step', value=str(self.last_step)))
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.steps.stamp(max(self.last_step, 0))
+        self._diag_pub.publish(msg)
