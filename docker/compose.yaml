@@ -18,28 +18,39 @@ x-nnref: &nnref
   init: true
 
 services:
-  # The 'compensated' scenario (uncertain.yaml + compensated.yaml); in lockstep the plant waits
-  # for the four subscribers of /joint_states (controller, trajectory, compensator, recorder).
+  # The 'compensated' scenario as the graph spec gives it (nnref/nodes/graph/spec.py: graph(
+  # 'compensated', record='bags/compose.mcap', overwrite=True, directory='config');
+  # tests/test_lint.py checks it): in lockstep the plant waits for the four subscribers of
+  # /joint_states (controller, trajectory, compensator, recorder), and the recorder subscribes
+  # to it once it hears every other publisher of the graph.
   plant:
     <<: *nnref
     command: [ros2, run, nnref, plant, --ros-args, --params-file, config/plant.yaml,
               --params-file, config/scenarios/uncertain.yaml,
-              -p, lockstep.wait_for_subscribers:=4, -p, start_delay:=2.0]
+              --params-file, config/scenarios/compensated.yaml,
+              -p, 'lockstep.wait_for_subscribers:=4', -p, 'start_delay:=1.0']
   controller:
     <<: *nnref
     command: [ros2, run, nnref, controller, --ros-args, --params-file, config/controller.yaml,
-              --params-file, config/scenarios/uncertain.yaml]
+              --params-file, config/scenarios/uncertain.yaml,
+              --params-file, config/scenarios/compensated.yaml]
   trajectory:
     <<: *nnref
-    command: [ros2, run, nnref, trajectory, --ros-args, --params-file, config/trajectory.yaml]
+    command: [ros2, run, nnref, trajectory, --ros-args, --params-file, config/trajectory.yaml,
+              --params-file, config/scenarios/uncertain.yaml,
+              --params-file, config/scenarios/compensated.yaml]
   compensator:
     <<: *nnref
     command: [ros2, run, nnref, compensator, --ros-args, --params-file,
-              config/compensator.yaml, --params-file, config/scenarios/compensated.yaml]
+              config/compensator.yaml, --params-file, config/scenarios/uncertain.yaml,
+              --params-file, config/scenarios/compensated.yaml]
   recorder:
     <<: *nnref
     command: [ros2, run, nnref, recorder, --ros-args, --params-file, config/recorder.yaml,
-              -p, output:=bags/compose.mcap, -p, overwrite:=true]
+              -p, "output:='bags/compose.mcap'", -p, 'overwrite:=true',
+              -p, "wait_for_topics:=['/ft_sensor/wrench','/desired_trajectory',\
+                '/controller/reference_trajectory','/controller/target_wrench',\
+                '/controller/joint_command','/compensator/correction']"]
     volumes:
       - ../bags:/nnref/bags
 

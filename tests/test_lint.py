@@ -88,3 +88,15 @@ def test_compose_runs_each_node_as_a_service():
         assert name in executables
         assert service['build']['dockerfile'] == 'docker/Dockerfile'
         assert service['environment']['ROS_DOMAIN_ID']
+
+
+def test_compose_services_are_the_graph_spec():
+    """Each service runs what the graph spec gives for the compensated, recorded graph."""
+    from nnref.nodes.graph.spec import graph
+
+    services = yaml.safe_load((ROOT / 'docker' / 'compose.yaml').read_text())['services']
+    spec = graph('compensated', record='bags/compose.mcap', overwrite=True, directory='config')
+    assert sorted(services) == sorted(run.name for run in spec.runs)
+    for run in spec.runs:
+        assert services[run.name]['command'] == ['ros2', 'run', 'nnref', run.name,
+                                                 *run.ros_args()], run.name

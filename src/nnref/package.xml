@@ -11,7 +11,11 @@
   <maintainer email="maintainers@nnref.dev">nnref maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- What the code imports (tests/test_package_xml.py checks it): ROS packages by name,
+       Python modules by rosdep key; the *-pip keys are PyPI packages (requirements.txt). -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -20,6 +24,10 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -190,7 +190,7 @@ def graph(scenario, *, timing='lockstep', compensator=None, start=None, record=N
                                                ('wait_for_topics', waits)))
         subscribers += 1
     for name in started:
-        parameters = [('timing', timing)]
+        parameters = [] if timing == 'lockstep' else [('timing', timing)]  # the files: lockstep
         if name == 'plant':
             parameters.append(('lockstep.wait_for_subscribers', subscribers + extra_subscribers))
             if processes:
