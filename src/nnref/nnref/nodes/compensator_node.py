@@ -25,7 +25,13 @@ from nnref.nodes.interface.topics import (
     WRENCH,
 )
 from nnref.nodes.runtime.main import run_node
-from nnref.nodes.runtime.node import ERROR, NnrefNode, timing_param, WARN
+from nnref.nodes.runtime.node import (
+    ERROR,
+    NnrefNode,
+    sensor_timeout_param,
+    timing_param,
+    WARN,
+)
 from nnref.nodes.runtime.parameters import ConfigurationError
 
 
@@ -47,8 +53,7 @@ class CompensatorOptions:
 
     timing: str = timing_param()
     weights: WeightFiles = section(WeightFiles, 'weight files')
-    sensor_timeout: float = param(2.0, "wall time without /joint_states before 'inputs lost' is "
-                                  'reported', unit='s', low=0.01, high=3600.0)
+    sensor_timeout: float = sensor_timeout_param('inputs lost')
 
     def __post_init__(self):
         """Validate the options."""

@@ -24,7 +24,13 @@ from nnref.nodes.interface.topics import (
     WRENCH,
 )
 from nnref.nodes.runtime.main import run_node
-from nnref.nodes.runtime.node import ERROR, NnrefNode, timing_param, WARN
+from nnref.nodes.runtime.node import (
+    ERROR,
+    NnrefNode,
+    sensor_timeout_param,
+    timing_param,
+    WARN,
+)
 
 WAIT_CREDIT = 0.02  # s of waiting one lockstep timeout check may count (its period: 2 ms)
 
@@ -53,8 +59,7 @@ class ControllerOptions:
     timing: str = timing_param()
     period: float = period_param()
     lockstep: ControllerLockstep = section(ControllerLockstep, 'lockstep waiting')
-    sensor_timeout: float = param(2.0, "wall time without /joint_states before 'sensors lost' "
-                                  'is reported', unit='s', low=0.01, high=3600.0)
+    sensor_timeout: float = sensor_timeout_param('sensors lost')
 
     def __post_init__(self):
         """Validate the options."""

@@ -30,6 +30,12 @@ def timing_param():
                  choices=TIMING_MODES)
 
 
+def sensor_timeout_param(fault):
+    """Declare the 'sensor_timeout' option of a node whose ``watch_sensors`` latches ``fault``."""
+    return param(2.0, f"wall time without /joint_states before '{fault}' is reported",
+                 unit='s', low=0.01, high=3600.0)
+
+
 class ConfiguredNode(Node):
     """A Node whose parameters are the leaves of its configuration dataclasses.
 
