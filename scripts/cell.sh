@@ -17,7 +17,7 @@ nnref_script cell
 
 SCENARIO=uncertain
 DURATION=5.0
-COMPENSATOR=yes
+COMPENSATOR=(--compensator yes --elsewhere compensator)
 TIMING=lockstep
 RECORD=()
 
@@ -29,7 +29,7 @@ while (($#)); do
     --duration)
       [[ $# -ge 2 && "$2" =~ ^[0-9]+([.][0-9]+)?$ ]] || fail '--duration needs seconds >= 0'
       DURATION="$2"; shift 2 ;;
-    --direct) COMPENSATOR=no; shift ;;
+    --direct) COMPENSATOR=(--compensator no); shift ;;
     --realtime) TIMING=realtime; shift ;;
     --record)
       [[ $# -ge 2 ]] || fail '--record needs a file name'
@@ -47,11 +47,10 @@ mkdir -p "$LOGS"
 
 trap 'echo "[cell] stopping"; nnref_stop_all 10 || true; exit 130' INT TERM
 
-nnref_start_graph "$LOGS" --scenario "$SCENARIO" --timing "$TIMING" \
-  --compensator "$COMPENSATOR" --start controller,trajectory,plant "${RECORD[@]}" \
-  -- -p "duration:=$DURATION"
+nnref_start_graph "$LOGS" --scenario "$SCENARIO" --timing "$TIMING" "${COMPENSATOR[@]}" \
+  "${RECORD[@]}" -- -p "duration:=$DURATION"
 echo "[cell] $SCENARIO, $TIMING; logs in $LOGS"
-[[ "$COMPENSATOR" == no ]] \
+[[ "${COMPENSATOR[1]}" == no ]] \
   || echo '[cell] waiting for a compensator on /desired_trajectory (scripts/compensator.sh)'
 
 # --duration 0 runs until Ctrl-C: no time limit on the wait.

@@ -53,8 +53,8 @@ def test_without_a_compensator_the_task_feeds_the_controller():
     ({'scenario': 'uncertain', 'record': 'b.mcap'}, 3),
     ({'scenario': 'compensated', 'record': 'b.mcap', 'extra_subscribers': 1}, 5),
     # scripts/cell.sh: the compensator is started elsewhere, but the plant waits for it.
-    ({'scenario': 'uncertain', 'compensator': True, 'start': ('controller', 'trajectory',
-                                                             'plant'), 'record': 'b.mcap'}, 4),
+    ({'scenario': 'uncertain', 'compensator': True, 'elsewhere': ('compensator',),
+      'record': 'b.mcap'}, 4),
 ])
 def test_the_plant_waits_for_every_joint_state_subscriber(kwargs, subscribers):
     plant = spec.graph(**kwargs).run('plant')
@@ -90,6 +90,10 @@ def test_bad_requests_are_one_line_errors():
         spec.graph('bogus')
     with pytest.raises(spec.SpecError, match='node compensator is not in the graph'):
         spec.graph('uncertain', start=('compensator',))
+    with pytest.raises(spec.SpecError, match='node compensator is not in the graph'):
+        spec.graph('uncertain', elsewhere=('compensator',))
+    cell = spec.graph('uncertain', compensator=True, elsewhere=('compensator',))
+    assert [run.name for run in cell.runs] == ['controller', 'trajectory', 'plant']
 
 
 def _cli(*args):

@@ -156,13 +156,14 @@ class Graph:
         raise SpecError(f'node {name} is not started in this graph')
 
 
-def graph(scenario, *, timing='lockstep', compensator=None, start=None, record=None,
-          overwrite=False, extra_subscribers=0, processes=True, files=None, directory=None):
+def graph(scenario, *, timing='lockstep', compensator=None, start=None, elsewhere=(),
+          record=None, overwrite=False, extra_subscribers=0, processes=True, files=None,
+          directory=None):
     """Return the Graph of ``scenario``.
 
     compensator: None = when the scenario has one; True/False forces it (a cell with a
     compensator in front, started elsewhere). start: the nodes to start (default: all of the
-    graph; the others are expected to be started elsewhere, and are counted as subscribers).
+    graph but ``elsewhere``); the others are started elsewhere, and counted as subscribers.
     record: bag path: a recorder is started too (overwrite: replace an existing bag).
     extra_subscribers: more /joint_states subscribers to wait for (a probe). processes: the
     nodes run as separate processes (the plant then also waits ``PROCESS_START_DELAY``).
@@ -172,8 +173,8 @@ def graph(scenario, *, timing='lockstep', compensator=None, start=None, record=N
     check_scenario(scenario)
     with_compensator = scenario in CELLS if compensator is None else bool(compensator)
     members = [name for name in ENDPOINTS if with_compensator or name != 'compensator']
-    started = members if start is None else list(start)
-    unknown = [name for name in started if name not in members]
+    started = [n for n in members if n not in elsewhere] if start is None else list(start)
+    unknown = [name for name in [*started, *elsewhere] if name not in members]
     if unknown:
         raise SpecError(f"node {', '.join(unknown)} is not in the graph of '{scenario}' "
                         f"({', '.join(members)})")
@@ -223,6 +224,8 @@ def main(argv=None):
     launch.add_argument('--timing', default='lockstep', choices=('lockstep', 'realtime'))
     launch.add_argument('--compensator', default='auto', choices=('auto', 'yes', 'no'))
     launch.add_argument('--start', help='comma-separated nodes to start (default: all)')
+    launch.add_argument('--elsewhere', default='',
+                        help='comma-separated nodes of the graph started elsewhere')
     launch.add_argument('--record', help='bag to record (starts a recorder)')
     launch.add_argument('--overwrite', action='store_true', help='replace an existing bag')
     launch.add_argument('--extra-subscribers', type=int, default=0)
@@ -235,7 +238,8 @@ def main(argv=None):
     try:
         spec = graph(ns.scenario, timing=ns.timing,
                      compensator={'auto': None, 'yes': True, 'no': False}[ns.compensator],
-                     start=ns.start.split(',') if ns.start else None, record=ns.record,
+                     start=ns.start.split(',') if ns.start else None,
+                     elsewhere=tuple(filter(None, ns.elsewhere.split(','))), record=ns.record,
                      overwrite=ns.overwrite, extra_subscribers=ns.extra_subscribers,
                      directory=ns.config and os.path.abspath(ns.config))
     except SpecError as exc:
