@@ -12,7 +12,7 @@ def test_a_stall_does_not_count_as_waiting_for_the_reference(ros_context):
         node.wall_now = lambda: clock[0]
         calls = []
 
-        def retry(k):
+        def retry(k, required=None):
             if node._timed_out:
                 calls.append(k)
         node.join.retry = retry

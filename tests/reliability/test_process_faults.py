@@ -173,10 +173,11 @@ class _Hostile:
         self.node = Node('hostile', context=context)
         self.pub = self.node.create_publisher(MultiDOFJointTrajectory, REFERENCE_TRAJECTORY,
                                               STEP_QOS)
-        self.node.create_subscription(JointState, JOINT_STATES, self._on_step, STEP_QOS)
         self.tau, self.force, self.sent = {}, {}, 0
-        # The test's own monitor must not lose anything while it floods: a deep queue.
+        # The test's own monitor must not lose anything while it floods: deep queues (its
+        # steps too: under load the flood can fall behind a fast lockstep run).
         deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(JointState, JOINT_STATES, self._on_step, deep)
         self.command_sub = self.node.create_subscription(
             JointState, JOINT_COMMAND, lambda m: self.tau.__setitem__(_k(m), tuple(m.effort)),
             deep)

@@ -42,6 +42,7 @@ from nnref.nodes.interface.topics import (
     TARGET_WRENCH,
     WRENCH,
 )
+from nnref.nodes.runtime.main import frozen_heap
 
 PERIOD = 0.005
 
@@ -113,11 +114,12 @@ def run_floor(steps=1000, timeout=60.0):
         while (plant.count_subscribers(STEP_CLOCK) < clock_subscribers
                and time.perf_counter() < deadline):
             executor.spin_once(timeout_sec=0.01)
-        start = time.perf_counter()
-        fire()
-        while done[0] < steps and time.perf_counter() < deadline:
-            executor.spin_once(timeout_sec=0.1)
-        wall = time.perf_counter() - start
+        with frozen_heap():  # as the graph runs (runtime.main.frozen_heap)
+            start = time.perf_counter()
+            fire()
+            while done[0] < steps and time.perf_counter() < deadline:
+                executor.spin_once(timeout_sec=0.1)
+            wall = time.perf_counter() - start
         if done[0] < steps:
             raise TimeoutError(f'messaging floor: {done[0]} of {steps} steps in {timeout} s')
         executor.shutdown()

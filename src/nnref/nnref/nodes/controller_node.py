@@ -33,6 +33,7 @@ from nnref.nodes.runtime.node import (
 )
 
 WAIT_CREDIT = 0.02  # s of waiting one lockstep timeout check may count (its period: 2 ms)
+SENSORS = (JOINT_STATES, WRENCH)  # the inputs a step cannot be computed without
 
 
 @dataclass(frozen=True)
@@ -96,10 +97,11 @@ class ControllerNode(NnrefNode):
         self._timeout = options.lockstep.reference_timeout
         self._lost_timeout = options.lockstep.lost_reference_timeout
         self.watch_sensors(options.sensor_timeout, 'sensors_lost', 'not commanding', ERROR)
-        # Realtime: compute once the sensor data of a step is in, with the latest valid
-        # reference and target, whatever their step.
+        # Lockstep: compute once all four inputs of a step are in (or, after the timeout, with
+        # the sensor data alone: the last valid reference and target are held). Realtime:
+        # once the sensor data of a step is in, with the latest reference and target.
         self.join_steps(self._compute, jump=self._restart,
-                        required=(JOINT_STATES, WRENCH))
+                        required=None if self.lockstep else SENSORS)
         self.subscribe({JOINT_STATES: self._on_joint_state, WRENCH: self._on_wrench,
                         REFERENCE_TRAJECTORY: self._on_reference,
                         TARGET_WRENCH: self._on_target})
@@ -112,8 +114,11 @@ class ControllerNode(NnrefNode):
 
     def _on_joint_state(self, msg):
         k = self.sensor_step(msg)
-        if k is not None:
-            self.join.offer(JOINT_STATES, k, msg)
+        if k is None:
+            return
+        if self.lockstep and self._waiting is None and k > self.last_step:
+            self._waiting = (k, 0.0, self.wall_now())  # for the rest of step k
+        self.join.offer(JOINT_STATES, k, msg)
 
     def _on_wrench(self, msg):
         self.join.offer(WRENCH, self.step_of(msg.header.stamp), msg)
@@ -143,11 +148,8 @@ class ControllerNode(NnrefNode):
     def _compute(self, k, values):
         if self.lockstep:
             target = values[TARGET_WRENCH]
-            if not self.supervisor.guard.has(k) or target is None:
-                if self._waiting is None:
-                    self._waiting = (k, 0.0, self.wall_now())
-                if not self._timed_out or not self.supervisor.ready():
-                    return
+            if self._timed_out and not self.supervisor.ready():
+                return  # nothing valid to hold yet: keep waiting
         else:
             latest = self.join.latest(TARGET_WRENCH)
             target = latest[1] if latest is not None else None
@@ -203,7 +205,7 @@ class ControllerNode(NnrefNode):
         if waited > timeout:
             self._timed_out = True
             try:
-                self.join.retry(k)
+                self.join.retry(k, required=SENSORS)
             finally:
                 self._timed_out = False
 

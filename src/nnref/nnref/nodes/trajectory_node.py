@@ -51,10 +51,10 @@ class TrajectoryNode(NnrefNode):
     def _compute(self, k, values):
         t = self.steps.time(k)
         stamp = self.steps.stamp(k)
-        target = target_wrench_msg(stamp, self.task.desired_force(t), self._target)
+        self._target = target_wrench_msg(stamp, self.task.desired_force(t), self._target)
         self._point = trajectory_msg(stamp, self.task.sample(t), self._point)
         self.count('points')
-        self.join.answer(k, ((self.out[TARGET_WRENCH], target),
+        self.join.answer(k, ((self.out[TARGET_WRENCH], self._target),
                              (self.out[DESIRED_TRAJECTORY], self._point)))
 
 

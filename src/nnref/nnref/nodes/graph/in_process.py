@@ -37,7 +37,7 @@ from nnref.nodes.interface.topics import (
     TARGET_WRENCH,
     WRENCH,
 )
-from nnref.nodes.runtime.main import ros_error_line
+from nnref.nodes.runtime.main import frozen_heap, ros_error_line
 from nnref.nodes.runtime.parameters import ConfigurationError
 
 EXECUTORS = {'events': EventsExecutor, 'single': SingleThreadedExecutor}
@@ -120,13 +120,14 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
         ex = EXECUTORS[executor](context=context)
         for node in nodes:
             ex.add_node(node)
-        start = time.perf_counter()
         # EventsExecutor.spin_until_future_complete() does not return when Ctrl-C shuts the
         # context down (rclpy Jazzy); a bounded spin_once loop does.
-        deadline = start + timeout
-        while not plant.done.done() and time.perf_counter() < deadline:
-            ex.spin_once(timeout_sec=0.1)
-        wall = time.perf_counter() - start
+        with frozen_heap():  # as in every node process (runtime.main.run_node)
+            start = time.perf_counter()
+            deadline = start + timeout
+            while not plant.done.done() and time.perf_counter() < deadline:
+                ex.spin_once(timeout_sec=0.1)
+            wall = time.perf_counter() - start
         if not plant.done.done():
             raise TimeoutError(f'graph did not finish {duration} s of sim time in {timeout} s')
         # Let the probe take the last messages of the final step.

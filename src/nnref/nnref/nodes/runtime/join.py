@@ -25,6 +25,7 @@ class StepJoin:
     compute(k, values): called when every ``required`` input of a step newer than the last
         completed one is there, again for every further input of that step and on
         ``retry(k)``; ``values`` maps every input to its sample of step k (None if missing).
+        ``retry(k, required=...)`` computes with fewer inputs (a timeout).
         It answers the step with ``answer(k, ...)``, or returns without (not ready yet).
     publish(answer): publishes an answer (the first time and on every repeat).
     jump(k, last): called on a time jump from step ``last`` back to k, before every buffer
@@ -75,12 +76,16 @@ class StepJoin:
         buffer[k] = value
         self.retry(k)
 
-    def retry(self, k):
-        """Compute step k if it is still open and its required inputs are in."""
+    def retry(self, k, required=None):
+        """Compute step k if it is still open and its required inputs are in.
+
+        required: the inputs needed this time (default: ``self.required``), e.g. fewer after
+        a timeout.
+        """
         if k <= self.last_step:
             return
         buffers = self._buffers
-        for name in self.required:
+        for name in self.required if required is None else required:
             if k not in buffers[name]:
                 return
         self._compute(k, {name: buffers[name].get(k) for name in self.inputs})

@@ -1,6 +1,7 @@
 """Every node's Jazzy main(), the recorder's too: init, spin, clean exit, one-line errors."""
 
 import argparse
+import contextlib
 import faulthandler
 import gc
 import signal
@@ -48,6 +49,22 @@ def parse_cli(args, description):
     return argv
 
 
+@contextlib.contextmanager
+def frozen_heap():
+    """Run the body with everything allocated so far frozen out of garbage collection.
+
+    What exists when a graph starts (modules, message classes, the nodes) lives until it
+    stops: a full collection while running then scans only new objects (measured: 10-30 ms
+    gen-2 pauses per node otherwise, each one a missed 5 ms real-time cycle). Unfrozen after.
+    """
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
 def run_node(node_class, args=None, description='', until_done=False):
     """Create ``node_class()`` and spin it until SIGINT/SIGTERM (or its ``done`` future).
 
@@ -75,16 +92,12 @@ def run_node(node_class, args=None, description='', until_done=False):
         node = node_class()
         executor = EventsExecutor()
         executor.add_node(node)
-        # Everything allocated so far (modules, message classes, the node) lives until exit:
-        # freeze it, so that a full collection while running scans only new objects (measured:
-        # 10-30 ms gen-2 pauses per node otherwise, each one a missed 5 ms real-time cycle).
-        gc.collect()
-        gc.freeze()
         # A bounded spin_once loop (EventsExecutor.spin() does not return on a shutdown in
         # rclpy Jazzy), which also sees the stop flag.
         context = node.context
-        while context.ok() and not stop and not (until_done and node.done.done()):
-            executor.spin_once(timeout_sec=0.1)
+        with frozen_heap():
+            while context.ok() and not stop and not (until_done and node.done.done()):
+                executor.spin_once(timeout_sec=0.1)
     except ConfigurationError as exc:
         print(f'{node_class.NAME}: error: {exc}', file=sys.stderr)
         status = 2
