@@ -8,6 +8,7 @@ import time
 from rclpy.node import Node
 
 from nnref.nodes.controller_node import ControllerNode
+from nnref.nodes.interface.messages import MESSAGE_TYPES
 
 SENSOR_AND_REFERENCE_TOPICS = {'/joint_states', '/ft_sensor/wrench',
                                '/controller/reference_trajectory', '/controller/target_wrench'}
@@ -18,6 +19,10 @@ def test_controller_subscriptions_read_from_the_graph(ros_context, events_execut
     """The ROS graph shows exactly the sensor, reference and target subscriptions (+ clock)."""
     controller = ControllerNode(context=ros_context)
     observer = Node('observer', context=ros_context)
+    # Its other inputs heard, the controller subscribes to /joint_states too (the lockstep
+    # start: runtime.node.NnrefNode.subscribe).
+    for topic in SENSOR_AND_REFERENCE_TOPICS - {'/joint_states'}:
+        observer.create_publisher(MESSAGE_TYPES[topic], topic, 10)
     events_executor.add_node(controller)
     events_executor.add_node(observer)
     deadline = time.monotonic() + 10.0

@@ -89,6 +89,7 @@ class PlantNode(NnrefNode):
         self._command = (0.0, 0.0)
         self._command_step = -1
         self._started = False
+        self.started_at = None  # wall time [s] (wall_now) of the first published step
         if self.lockstep:
             self.wall_timer(0.005, self._lockstep_watch)
         else:
@@ -151,6 +152,7 @@ class PlantNode(NnrefNode):
             if self._ready():
                 self._started = True
                 self.get_logger().info(f'starting: {self.total_steps} steps in lockstep')
+                self.started_at = self.wall_now()
                 self._publish_step()
             return
         if self.wall_now() - self._published_at > self._resend_timeout:
@@ -196,6 +198,7 @@ class PlantNode(NnrefNode):
             self._started = self._ready()
             if self._started:
                 self.get_logger().info('handshake: step 0 published, waiting for its command')
+                self.started_at = self.wall_now()
                 self._publish_step()
             return
         now = self.wall_now()

@@ -33,8 +33,6 @@ from nnref.nodes.runtime.main import run_node
 from nnref.nodes.runtime.node import ConfiguredNode
 from nnref.nodes.runtime.parameters import ConfigurationError
 
-READY_CHECK = 0.05  # s between checks of the publishers of ``wait_for_topics``
-
 
 class RecorderError(ConfigurationError):
     """The recorder cannot start (output exists, bad parameter, unknown type)."""
@@ -73,6 +71,11 @@ class RecorderConfig:
         missing = [t for t in self.wait_for_topics if _absolute(t) not in topics]
         if missing:
             raise ValueError(f"wait_for_topics names {', '.join(missing)}, not recorded")
+        odd = [t for t in self.wait_for_topics
+               if _absolute(t) == STEP_CLOCK or _absolute(t) not in INTERFACE_TYPES]
+        if odd:
+            raise ValueError(f"wait_for_topics names {', '.join(odd)}: only interface topics "
+                             f'other than {STEP_CLOCK}')
 
 
 def _absolute(topic):
@@ -124,22 +127,24 @@ class RecorderNode(ConfiguredNode):
         self._subscriptions_by_topic = {}
         self._pending = []
         topics = self._requested = [_absolute(t) for t in self.config.topics]
-        self._waiting_for = [_absolute(t) for t in self.config.wait_for_topics]
-        self._gated = STEP_CLOCK if self._waiting_for and STEP_CLOCK in topics else None
+        waits = [_absolute(t) for t in self.config.wait_for_topics]
+        gated = waits and STEP_CLOCK in topics
         for topic in topics:
             type_name = INTERFACE_TYPES.get(topic)
             if type_name is None:
                 self._pending.append(topic)
-            elif topic != self._gated:
+            elif not (gated and topic == STEP_CLOCK):
                 self._subscribe(topic, type_name)
         wall = Clock()
         self._flush_timer = self.create_timer(self.config.flush_period, self._flush, clock=wall)
         self._discovery_timer = None
         if self._pending:
             self._discovery_timer = self.create_timer(0.5, self._discover, clock=wall)
-        self._ready_timer = None
-        if self._gated:
-            self._ready_timer = self.create_timer(READY_CHECK, self._check_ready, clock=wall)
+        if gated:
+            # The lockstep plant starts once its /joint_states subscribers are there: so it
+            # cannot start before this recorder hears every other publisher of the graph.
+            self.when_heard({t: self._subscriptions_by_topic[t] for t in waits},
+                            self._subscribe_step_clock)
         # The file is opened last: once it exists, the node is complete.
         try:
             self.writer = BagWriter(output, overwrite=self.config.overwrite,
@@ -162,15 +167,10 @@ class RecorderNode(ConfiguredNode):
         if self.writer is not None:
             self.writer.flush()
 
-    def _check_ready(self):
-        """Subscribe to the step clock once every ``wait_for_topics`` topic has a publisher."""
-        subs = self._subscriptions_by_topic
-        if all(t in subs and subs[t].get_publisher_count() > 0 for t in self._waiting_for):
-            self._ready_timer.cancel()
-            topic, self._gated = self._gated, None
-            self._subscribe(topic, INTERFACE_TYPES[topic])
-            self.get_logger().info(f'every publisher of {len(self._waiting_for)} topics is '
-                                   f'matched: subscribing to {topic}')
+    def _subscribe_step_clock(self):
+        self._subscribe(STEP_CLOCK, INTERFACE_TYPES[STEP_CLOCK])
+        self.get_logger().info(f'every topic of wait_for_topics has a publisher: recording '
+                               f'{STEP_CLOCK}')
 
     def _subscribe(self, topic, type_name):
         try:

@@ -67,7 +67,11 @@ class Probe(Node):
 
 @dataclass
 class GraphRun:
-    """A finished in-process run: the series seen on the topics and the wall time."""
+    """A finished in-process run: the series seen on the topics and the wall time.
+
+    wall_time: from the plant's first step to its last [s] (as the multi-process runs and the
+    messaging floor are timed: start-up and discovery are not steps).
+    """
 
     result: SimulationResult
     wall_time: float
@@ -123,27 +127,26 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
         # EventsExecutor.spin_until_future_complete() does not return when Ctrl-C shuts the
         # context down (rclpy Jazzy); a bounded spin_once loop does.
         with frozen_heap():  # as in every node process (runtime.main.run_node)
-            start = time.perf_counter()
-            deadline = start + timeout
-            while not plant.done.done() and time.perf_counter() < deadline:
+            deadline = time.monotonic() + timeout
+            while not plant.done.done() and time.monotonic() < deadline:
                 ex.spin_once(timeout_sec=0.1)
-            wall = time.perf_counter() - start
+            end = time.monotonic()
         if not plant.done.done():
             raise TimeoutError(f'graph did not finish {duration} s of sim time in {timeout} s')
         # Let the probe take the last messages of the final step.
         required = set(REQUIRED) | ({CORRECTION, DESIRED_TRAJECTORY} if spec.compensator
                                     else set())
-        deadline = time.perf_counter() + 1.0
+        deadline = time.monotonic() + 1.0
         n = plant.total_steps
-        while (record and time.perf_counter() < deadline
+        while (record and time.monotonic() < deadline
                and not required <= set(probe.rows.get(n - 1, {}))):
             ex.spin_once(timeout_sec=0.01)
         threshold = controller.config.contact_threshold
         result = _series(probe, plant, n, required, threshold) if record else None
         ex.shutdown()
         counters = {node.get_name(): node.report() for node in nodes if node is not probe}
-        return GraphRun(result=result, wall_time=wall, steps=n, counters=counters,
-                        sim_time=n * plant.config.period)
+        return GraphRun(result=result, wall_time=end - plant.started_at, steps=n,
+                        counters=counters, sim_time=n * plant.config.period)
     finally:
         for node in nodes:
             if hasattr(node, 'shutdown'):

@@ -16,12 +16,14 @@ from rclpy.parameter import Parameter
 from nnref.core.schema import param
 from nnref.nodes.interface.messages import joint_state_valid, MESSAGE_TYPES, StepClock
 from nnref.nodes.interface.qos import STEP_QOS
-from nnref.nodes.interface.topics import DIAGNOSTICS, ENDPOINTS
+from nnref.nodes.interface.topics import DIAGNOSTICS, ENDPOINTS, STEP_CLOCK
 from nnref.nodes.runtime.join import StepJoin
 from nnref.nodes.runtime.parameters import declare_config, reject_unknown
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 TIMING_MODES = ('lockstep', 'realtime')
+HEARD_CHECK = 0.01  # s between the checks of ``when_heard``
+HEARD_PATIENCE = 5.0  # s of waiting in ``when_heard`` before the unheard topics are logged
 
 
 def timing_param():
@@ -69,6 +71,34 @@ class ConfiguredNode(Node):
         reject_unknown(self, ('use_sim_time',))
         return config, options
 
+    def when_heard(self, topics, action, period=HEARD_CHECK):
+        """Call ``action()`` once each topic of ``topics`` has a matched publisher.
+
+        topics: {topic: this node's subscription}. Checked now and then every ``period`` wall
+        seconds; after ``HEARD_PATIENCE`` s the topics still unheard are logged, once. This is
+        how a lockstep run starts with every endpoint matched: a node subscribes to the step
+        clock (/joint_states) only once it hears its other inputs, and the plant takes its
+        first step only once it has every /joint_states subscriber (DDS discovery of one
+        participant can lag the others by seconds on a loaded machine).
+        """
+        def unheard():
+            return [t for t, sub in topics.items() if sub.get_publisher_count() == 0]
+        if not unheard():
+            action()
+            return
+        since = time.monotonic()
+        logged = []
+
+        def check():
+            missing = unheard()
+            if not missing:
+                timer.cancel()
+                action()
+            elif not logged and time.monotonic() - since > HEARD_PATIENCE:
+                logged.append(True)
+                self.get_logger().info(f"waiting for a publisher on {', '.join(missing)}")
+        timer = self.create_timer(period, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
     def shutdown(self):
         """Release resources before destruction (subclasses extend)."""
 
@@ -107,12 +137,22 @@ class NnrefNode(ConfiguredNode):
         return config, options
 
     def subscribe(self, handlers):
-        """Subscribe ``handlers[topic](msg)`` to every step topic this node subscribes to."""
+        """Subscribe ``handlers[topic](msg)`` to every step topic this node subscribes to.
+
+        The step clock (/joint_states) comes last, once every other input has a publisher
+        (``when_heard``): when the plant starts, each input of this node is matched.
+        """
         if set(handlers) != set(self.endpoints.subscribes):
             raise ValueError(f'{self.get_name()} subscribes to {self.endpoints.subscribes}, '
                              f'handlers given for {tuple(handlers)}')
-        for topic in self.endpoints.subscribes:
-            self.create_subscription(MESSAGE_TYPES[topic], topic, handlers[topic], STEP_QOS)
+
+        def create(topic):
+            return self.create_subscription(MESSAGE_TYPES[topic], topic, handlers[topic],
+                                            STEP_QOS)
+        inputs = {topic: create(topic) for topic in self.endpoints.subscribes
+                  if topic != STEP_CLOCK}
+        if STEP_CLOCK in handlers:
+            self.when_heard(inputs, lambda: create(STEP_CLOCK))
 
     def join_steps(self, compute, *, required=None, jump=None):
         """Create ``self.join``, the StepJoin of this node's subscriptions (see ``StepJoin``)."""
