@@ -116,9 +116,9 @@ class ControllerNode(NnrefNode):
         k = self.sensor_step(msg)
         if k is None:
             return
+        self.join.offer(JOINT_STATES, k, msg)
         if self.lockstep and self._waiting is None and k > self.last_step:
             self._waiting = (k, 0.0, self.wall_now())  # for the rest of step k
-        self.join.offer(JOINT_STATES, k, msg)
 
     def _on_wrench(self, msg):
         self.join.offer(WRENCH, self.step_of(msg.header.stamp), msg)

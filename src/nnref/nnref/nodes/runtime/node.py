@@ -42,11 +42,10 @@ class ConfiguredNode(Node):
     """A Node whose parameters are the leaves of its configuration dataclasses.
 
     A subclass names itself (``NAME``, the node and executable name) and its configuration:
-    ``CONFIG`` (a core configuration class, its parameters under
-    ``PREFIX``; None when the node has none) and ``OPTIONS`` (the node's own options), and
-    calls ``configure()``. Sim time is on by default (the plant's /clock). Keyword arguments
-    go to rclpy's Node (``context``, ``parameter_overrides``, ``cli_args``), so tests build
-    nodes in one process.
+    ``CONFIG`` (a core configuration class, its parameters under ``PREFIX``; None when the
+    node has none) and ``OPTIONS`` (the node's own options), and calls ``configure()``. Sim
+    time is on by default (the plant's /clock). Keyword arguments go to rclpy's Node
+    (``context``, ``parameter_overrides``, ``cli_args``), so tests build nodes in one process.
     """
 
     NAME = None
@@ -119,6 +118,7 @@ class NnrefNode(ConfiguredNode):
         self.join = None
         self._published_step = -1
         self._sensor_fault = None  # (fault, consequence, level) of watch_sensors
+        self._sensor_step_seen = None  # the step of the last /joint_states (note_sensor_step)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self.out = {topic: self.create_publisher(MESSAGE_TYPES[topic], topic, STEP_QOS)
                     for topic in self.endpoints.publishes}
@@ -225,7 +225,7 @@ class NnrefNode(ConfiguredNode):
 
     def note_sensor_step(self, k):
         """Report a gap between consecutive /joint_states steps (another period, lost steps)."""
-        previous = getattr(self, '_sensor_step_seen', None)
+        previous = self._sensor_step_seen
         if previous is not None and k > previous + 1:
             self.count('step_gaps')
             self.set_fault('step_gap', f'/joint_states jumped from step {previous} to {k}: '
