@@ -13,8 +13,8 @@ from nnref.core.supervisor import ControllerSupervisor
 from nnref.core.timing import period_param
 from nnref.nodes.interface.messages import (
     joint_command_msg,
-    measurement_from_msgs,
     reference_from_msg,
+    sensors_from_msgs,
 )
 from nnref.nodes.interface.topics import (
     JOINT_COMMAND,
@@ -156,8 +156,7 @@ class ControllerNode(NnrefNode):
         sup = self.supervisor
         held = sup.guard.held
         js = values[JOINT_STATES]
-        m = measurement_from_msgs(self.steps.time(k), js, values[WRENCH])
-        tau = sup.step(k, m.q, m.qd, m.force, target)
+        tau = sup.step(k, *sensors_from_msgs(js, values[WRENCH]), target)
         if tau is None:
             return  # no valid reference or target yet: nothing to command
         self._command = joint_command_msg(js.header.stamp, tau, self._command)

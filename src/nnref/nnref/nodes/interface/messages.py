@@ -176,9 +176,14 @@ def joint_state_valid(msg):
     return len(msg.position) == 2 and len(msg.velocity) == 2
 
 
+def sensors_from_msgs(joint_state, wrench):
+    """Return (q, qd, force) of one step from /joint_states and /ft_sensor/wrench (tuples)."""
+    position, velocity, force = joint_state.position, joint_state.velocity, wrench.wrench.force
+    return (position[0], position[1]), (velocity[0], velocity[1]), (force.x, force.y)
+
+
 def measurement_from_msgs(t, joint_state, wrench):
     """Return the core Measurement of one step from /joint_states and /ft_sensor/wrench."""
     effort = tuple(joint_state.effort) if len(joint_state.effort) == 2 else (0.0, 0.0)
-    position, velocity, force = joint_state.position, joint_state.velocity, wrench.wrench.force
-    return Measurement(t=t, q=(position[0], position[1]), qd=(velocity[0], velocity[1]),
-                       force=(force.x, force.y), effort=effort)
+    q, qd, force = sensors_from_msgs(joint_state, wrench)
+    return Measurement(t=t, q=q, qd=qd, force=force, effort=effort)
