@@ -101,4 +101,16 @@ def test_compose_environment_is_the_one_the_two_host_test_proves():
             int(env['ROS_DOMAIN_ID']), 'subnet')
         assert {k: str(v) for k, v in env.items()} == tested, name
     recorder = compose['services']['recorder']['command']
-    assert any(arg.startswith('wait_for_publishers:=') for arg in recorder)
+    assert any(arg.startswith('wait_for_topics:=') for arg in recorder)
+
+
+def test_compose_services_are_the_graph_spec():
+    """Each service runs what the graph spec gives for the compensated, recorded graph."""
+    from nnref.nodes.graph.spec import graph
+
+    services = yaml.safe_load((ROOT / 'docker' / 'compose.yaml').read_text())['services']
+    spec = graph('compensated', record='bags/compose.mcap', overwrite=True, directory='config')
+    assert sorted(services) == sorted(run.name for run in spec.runs)
+    for run in spec.runs:
+        assert services[run.name]['command'] == ['ros2', 'run', 'nnref', run.name,
+                                                 *run.ros_args()], run.name

@@ -5,13 +5,14 @@ from rclpy.time import Time
 
 from nnref.core.signals import ReferencePoint
 from nnref.nodes.compensator_node import CompensatorNode
-from nnref.nodes.interface import (
+from nnref.nodes.interface.messages import (
     joint_state_msg,
     StepClock,
     target_wrench_msg,
     trajectory_msg,
     wrench_msg,
 )
+from nnref.nodes.interface.topics import CORRECTION, REFERENCE_TRAJECTORY
 
 STEPS = StepClock(0.005)
 RAW = ReferencePoint(x=0.505, y=0.0)
@@ -44,7 +45,7 @@ def _set_clock(node, k):
 def node(ros_context):
     """Yield a lockstep compensator whose publishers only note the steps answered."""
     made = CompensatorNode(context=ros_context)
-    made._ref_pub, made._phi_pub = _Recorder(), _Recorder()
+    made.out[REFERENCE_TRAJECTORY], made.out[CORRECTION] = _Recorder(), _Recorder()
     try:
         yield made
     finally:
@@ -53,7 +54,7 @@ def node(ros_context):
 
 def test_lockstep_replayed_steps_are_skipped_and_learning_waits(node):
     """Steps older than the sim clock are not answered; learning resumes RESYNC_STEPS later."""
-    refs = node._ref_pub
+    refs = node.out[REFERENCE_TRAJECTORY]
     for k in range(5):  # a normal start: the clock follows the steps
         _set_clock(node, k)
         _feed(node, k)
@@ -85,7 +86,7 @@ def test_a_normal_lockstep_run_never_skips(node):
     (15 steps: the fed state never moves, so the correction grows every step and would reach
     the envelope, whose saturation check then stops the learning, after about 20.)
     """
-    refs = node._ref_pub
+    refs = node.out[REFERENCE_TRAJECTORY]
     weights = [node.compensator.network.weights()]
     for k in range(15):
         _set_clock(node, k)

@@ -12,15 +12,15 @@ def test_a_stall_does_not_count_as_waiting_for_the_reference(ros_context):
         node.wall_now = lambda: clock[0]
         calls = []
 
-        def try_step(k, timed_out=False, duplicate=False):
-            if timed_out:
+        def retry(k, required=None):
+            if node._timed_out:
                 calls.append(k)
-        node._try_step = try_step
-        node._waiting_since = (5, 0.0, clock[0])
+        node.join.retry = retry
+        node._waiting = (5, 0.0, clock[0])
         clock[0] += 1.0  # the process (or the whole machine) did not run for a second
         node._check_timeout()
         assert calls == []
-        assert node._waiting_since[1] == controller_node.WAIT_CREDIT
+        assert node._waiting[1] == controller_node.WAIT_CREDIT
         checks = 0
         while not calls and checks < 1000:
             clock[0] += 0.002
@@ -44,24 +44,27 @@ def test_no_target_yet_waits_without_counting_misses(ros_context):
     """
     from nnref.core.model import TwoLinkArm
     from nnref.core.signals import ReferencePoint
-    from nnref.nodes.interface import (
+    from nnref.nodes.interface.messages import (
         joint_state_msg,
         target_wrench_msg,
         trajectory_msg,
         wrench_msg,
     )
+    from nnref.nodes.interface.topics import JOINT_COMMAND
 
     node = ControllerNode(context=ros_context)
     try:
         sent = []
-        node._pub = type('Pub', (), {'publish': lambda self, msg: sent.append(msg)})()
+        node.out[JOINT_COMMAND] = type('Pub', (), {'publish': lambda self, msg: sent.append(msg)})()
         stamp = node.steps.stamp(0)
         node._on_joint_state(joint_state_msg(stamp, (0.2, 1.9), (0.0, 0.0), (0.0, 0.0)))
         node._on_wrench(wrench_msg(stamp, (0.0, 0.0)))
         x, y = TwoLinkArm(node.config.model.rigid_body).forward_kinematics((0.2, 1.9))
         node._on_reference(trajectory_msg(stamp, ReferencePoint(x=float(x), y=float(y))))
-        for _ in range(50):
-            node._try_step(0, timed_out=True)
+        for _ in range(50):  # what each 2 ms check does once the reference timeout is over
+            node._timed_out = True
+            node.join.retry(0, required=controller_node.SENSORS)
+            node._timed_out = False
         guard = node.supervisor.guard
         assert sent == [] and node.last_step == -1
         assert guard.held == 0 and not guard.lost and guard.has(0)

@@ -9,7 +9,7 @@ import numpy as np
 from nnref.core.controller import ControllerConfig
 from nnref.core.protective_stop import ProtectiveStopConfig
 from nnref.core.reference_guard import ReferenceGuardConfig
-from nnref.nodes.interface import StepClock
+from nnref.nodes.interface.messages import StepClock
 
 STEPS = StepClock(0.005)
 N_MISSED = ReferenceGuardConfig().max_missed_steps

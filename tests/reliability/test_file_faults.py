@@ -24,7 +24,7 @@ from nnref.analysis.report import analyze_bag
 from nnref.analysis.signals import signals_from_simulation
 from nnref.core.scenarios import scenario
 from nnref.core.simulation import simulate
-from nnref.nodes.interface import StepClock
+from nnref.nodes.interface.messages import StepClock
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 CELL_LOGS = ROOT / 'bags' / 'logs' / 'cell'
@@ -49,7 +49,7 @@ class Foreign:
 
     def publisher(self, msg_type, topic):
         """Return a reliable publisher of ``topic`` (created once)."""
-        from nnref.nodes.interface import STEP_QOS
+        from nnref.nodes.interface.qos import STEP_QOS
 
         if topic not in self.publishers:
             self.publishers[topic] = self.node.create_publisher(msg_type, topic, STEP_QOS)
@@ -420,7 +420,7 @@ def test_foreign_messages_in_a_recorded_cell(tmp_path):
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
     from nnref.core.signals import ReferencePoint
-    from nnref.nodes.interface import trajectory_msg
+    from nnref.nodes.interface.messages import trajectory_msg
 
     bag_path = tmp_path / 'cell.mcap'
     foreign = Foreign(int(os.environ['ROS_DOMAIN_ID']))

@@ -12,7 +12,7 @@ from outage import (
     STEPS,
     TORQUE_LIMIT,
 )
-from processes import node_args, recorder_args, REMAP_TRAJECTORY
+from processes import node_args, recorder_args
 import pytest
 
 from nnref.analysis.reader import read_bag
@@ -46,7 +46,7 @@ def test_sigkill_compensator_then_restart(procs, tmp_path):
     for key in ('controller', 'trajectory', 'compensator2', 'recorder'):
         assert procs.stop(key, signal.SIGINT) == 0, procs.log(key)
         assert 'Traceback' not in procs.log(key)
-    print(check_compensator_outage(read_bag(bag_path), 1000, max_first_step=49))
+    print(check_compensator_outage(read_bag(bag_path), 1000, max_first_step=0))
 
 
 @pytest.mark.timeout(90)
@@ -58,7 +58,7 @@ def test_kill_and_restart_plant_then_controller(procs):
     """
     fast = ['-p', 'sensor_timeout:=0.5']
     procs.start('controller', node_args('controller', 'nominal', *fast))
-    procs.start('trajectory', node_args('trajectory', 'nominal', *REMAP_TRAJECTORY))
+    procs.start('trajectory', node_args('trajectory', 'nominal'))
     procs.start('plant', node_args('plant', 'nominal', '-p', 'duration:=30.0',
                                    '-p', 'lockstep.wait_for_subscribers:=2'))
     alive = ('controller', 'trajectory')
@@ -96,21 +96,22 @@ class _Hostile:
         from sensor_msgs.msg import JointState
         from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-        from nnref.nodes.interface import (
+        from nnref.nodes.interface.qos import STEP_QOS
+        from nnref.nodes.interface.topics import (
             JOINT_COMMAND,
             JOINT_STATES,
             REFERENCE_TRAJECTORY,
-            STEP_QOS,
             WRENCH,
         )
 
         self.node = Node('hostile', context=context)
         self.pub = self.node.create_publisher(MultiDOFJointTrajectory, REFERENCE_TRAJECTORY,
                                               STEP_QOS)
-        self.node.create_subscription(JointState, JOINT_STATES, self._on_step, STEP_QOS)
         self.tau, self.force, self.sent = {}, {}, 0
-        # The test's own monitor must not lose anything while it floods: a deep queue.
+        # The test's own monitor must not lose anything while it floods: deep queues (its
+        # steps too: under load the flood can fall behind a fast lockstep run).
         deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(JointState, JOINT_STATES, self._on_step, deep)
         self.command_sub = self.node.create_subscription(
             JointState, JOINT_COMMAND, lambda m: self.tau.__setitem__(step_of(m), tuple(m.effort)),
             deep)
@@ -138,7 +139,7 @@ class _Hostile:
 
     def _on_step(self, msg):
         from nnref.core.signals import ReferencePoint
-        from nnref.nodes.interface import trajectory_msg
+        from nnref.nodes.interface.messages import trajectory_msg
 
         k = step_of(msg)
         if k in self.done or k < 1:
@@ -183,7 +184,7 @@ def test_hostile_reference_publisher(procs):
     executor.add_node(hostile.node)
     try:
         procs.start('controller', node_args('controller', 'nominal'))
-        procs.start('trajectory', node_args('trajectory', 'nominal', *REMAP_TRAJECTORY))
+        procs.start('trajectory', node_args('trajectory', 'nominal'))
         deadline = time.monotonic() + 30.0
         while not hostile.matched():
             assert time.monotonic() < deadline, procs.log('controller')

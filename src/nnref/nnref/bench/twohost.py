@@ -157,7 +157,7 @@ def _core_difference(data, duration):
 
     from nnref.core.scenarios import scenario
     from nnref.core.simulation import simulate
-    from nnref.nodes.interface import StepClock
+    from nnref.nodes.interface.messages import StepClock
 
     steps = StepClock(0.005)
     tau = {steps.index(m.header.stamp): list(m.effort)
