@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # The nnref demo: the paper reproduced end to end, launch-free.
 #
-# Sets up on first use (scripts/setup.sh). Then, for each scenario (the paper's three by
-# default: nominal, uncertain, compensated), starts recorder, controller, trajectory,
-# (compensator) and plant as separate `ros2 run` processes in sim-time lockstep, waits for the
-# run to finish, stops every process it started and checks that each exited cleanly. Finally
-# it analyses the bags: a side-by-side metrics table and the paper's figures.
+# Sets up on first use (scripts/setup.sh). Then, for each scenario (by default the paper's
+# three, nominal, uncertain, compensated, then the harsh pair, unknown_model and
+# unknown_model_compensated), starts recorder, controller, trajectory, (compensator) and plant
+# as separate `ros2 run` processes in sim-time lockstep, waits for the run to finish, stops
+# every process it started and checks that each exited cleanly. Finally it analyses the bags:
+# a side-by-side metrics table, the claims, the paper's figures (the harsh pair's own in
+# figures/harsh/).
 #
 #   scripts/demo.sh [--duration S] [--scenario NAME] [--realtime [--fifo]] [--output DIR]
 #                   [--publish]
@@ -13,9 +15,10 @@
 # --scenario runs one scenario (any preset of nnref.core.scenarios). --realtime runs the
 # 200 Hz wall-clock mode instead of lockstep; --fifo then moves plant, controller, compensator
 # and trajectory to SCHED_FIFO once they are up (needs CAP_SYS_NICE).
-# Writes bags/<scenario>.mcap, bags/figures/*.png, bags/results.md, bags/metrics.json and the
-# logs of every process under bags/logs/<scenario>/ (--output DIR instead of bags/). --publish
-# also copies the figures to docs/figures/ and the table into README.md (results markers).
+# Writes bags/<scenario>.mcap, bags/figures/*.png, bags/results.md, bags/claims.md,
+# bags/metrics.json and the logs of every process under bags/logs/<scenario>/ (--output DIR
+# instead of bags/). --publish also copies the figures to docs/figures/ and the tables into
+# README.md (results and claims markers).
 set -euo pipefail
 # shellcheck source=scripts/lib/common.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib/common.sh"
@@ -51,7 +54,7 @@ if ! nnref_duration_ok "$DURATION"; then
 $NNREF_DURATION_MAX), got '$DURATION'"
 fi
 if ((PUBLISH)) && [[ -n "$SCENARIO" || "$TIMING" != lockstep ]]; then
-  fail '--publish needs all three scenarios in lockstep'
+  fail '--publish needs every demo scenario (no --scenario) in lockstep'
 fi
 if ((FIFO)) && [[ "$TIMING" != realtime ]]; then
   fail '--fifo needs --realtime (lockstep waits for every step; real-time priorities only hurt it)'
@@ -148,9 +151,21 @@ for scenario in "${SCENARIOS[@]}"; do
 done
 echo
 claims=()
-((${#SCENARIOS[@]} == 3)) && claims=(--claims "$BAGS/claims.md")
-ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --figures "$BAGS/figures" \
-  --markdown "$BAGS/results.md" "${claims[@]}"
+[[ -n "$SCENARIO" ]] || claims=(--claims "$BAGS/claims.md")
+if [[ -n "$SCENARIO" ]]; then
+  ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --figures "$BAGS/figures" \
+    --markdown "$BAGS/results.md"
+else
+  # One table of every scenario; the paper's figures from its three runs, the harsh pair's
+  # own figures in figures/harsh/.
+  ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --markdown "$BAGS/results.md" \
+    "${claims[@]}"
+  ros2 run nnref analyze "${bags[@]:0:3}" "${labels[@]:0:6}" --figures "$BAGS/figures" \
+    >/dev/null
+  mkdir -p "$BAGS/figures/harsh"
+  ros2 run nnref analyze "${bags[@]:3}" "${labels[@]:6}" --figures "$BAGS/figures/harsh" \
+    >/dev/null
+fi
 ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --json >"$BAGS/metrics.json"
 
 if ((PUBLISH)); then

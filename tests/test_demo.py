@@ -1,4 +1,4 @@
-"""The demo script runs the paper's three scenarios as separate processes and leaves bags."""
+"""The demo script runs its scenarios as separate processes and leaves bags."""
 
 import json
 import os
@@ -11,6 +11,7 @@ import pytest
 from nnref.analysis.reader import read_bag
 from nnref.core.scenarios import scenario
 from nnref.core.simulation import simulate
+from nnref.nodes.graph.spec import DEMO_SCENARIOS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 STEP_TOPICS = ('/joint_states', '/ft_sensor/wrench', '/controller/reference_trajectory',
@@ -27,7 +28,7 @@ def _nnref_processes():
 @pytest.mark.slow
 @pytest.mark.timeout(400)
 def test_demo_runs_all_scenarios_and_records_every_step(tmp_path):
-    """scripts/demo.sh --duration 1: three clean runs, complete bags, metrics, figures."""
+    """scripts/demo.sh --duration 1: five clean runs, complete bags, metrics, claims, figures."""
     before = _nnref_processes()
     result = subprocess.run(
         ['bash', str(ROOT / 'scripts' / 'demo.sh'), '--duration', '1.0', '--output',
@@ -36,12 +37,12 @@ def test_demo_runs_all_scenarios_and_records_every_step(tmp_path):
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     assert _nnref_processes() <= before, 'the demo left node processes behind'
     steps = 200
-    for name in ('nominal', 'uncertain', 'compensated'):
+    for name in DEMO_SCENARIOS:
         bag = read_bag(str(tmp_path / f'{name}.mcap'))
         assert not bag.truncated
         for topic in STEP_TOPICS:
             assert len(bag.messages[topic]) == steps, (name, topic)
-        expected = steps if name == 'compensated' else 0
+        expected = steps if name.endswith('compensated') else 0
         assert len(bag.messages.get('/compensator/correction', [])) == expected
         assert len(bag.messages.get('/desired_trajectory', [])) == expected
         # Separate processes in lockstep reproduce the ROS-free closed loop exactly.
@@ -55,13 +56,15 @@ def test_demo_runs_all_scenarios_and_records_every_step(tmp_path):
                                                        'trajectory.log', 'recorder.log'}
     metrics = json.loads((tmp_path / 'metrics.json').read_text())
     by_label = {b['label']: b['metrics'] for b in metrics['bags']}
-    assert set(by_label) == {'nominal', 'uncertain', 'compensated'}
+    assert set(by_label) == set(DEMO_SCENARIOS)
     assert 0.10 <= by_label['nominal']['first_contact_time'] <= 0.16
     for name in ('force_tracking', 'x_position', 'y_tracking', 'nn_correction_force',
                  'nn_correction_position'):
-        assert (tmp_path / 'figures' / f'{name}.png').stat().st_size > 10_000
+        for sub in ('', 'harsh'):
+            assert (tmp_path / 'figures' / sub / f'{name}.png').stat().st_size > 10_000
     assert 'force RMS err last 1 s' in (tmp_path / 'results.md').read_text()
-    assert 'compensated finished 1.0 s of sim time' in result.stdout
+    assert 'unknown_model' in (tmp_path / 'claims.md').read_text()
+    assert 'unknown_model_compensated finished 1.0 s of sim time' in result.stdout
 
 
 def test_demo_rejects_bad_options():

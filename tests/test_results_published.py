@@ -7,6 +7,7 @@ from nnref.analysis.report import BagReport, format_claims, format_markdown
 from nnref.analysis.signals import signals_from_simulation
 from nnref.core.scenarios import scenario
 from nnref.core.simulation import simulate
+from nnref.nodes.graph.spec import DEMO_SCENARIOS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -24,7 +25,7 @@ def test_readme_tables_equal_a_fresh_computation():
     core recomputes both tables exactly.
     """
     reports = []
-    for name in ('nominal', 'uncertain', 'compensated'):
+    for name in DEMO_SCENARIOS:
         preset = scenario(name)
         signals = signals_from_simulation(simulate(preset, 5.0), preset.compensator is not None)
         reports.append(BagReport(label=name, path='', truncated=False, recovered=0, note='',
@@ -37,4 +38,5 @@ def test_published_figures_exist():
     """The README's figures are in docs/figures/."""
     for name in ('force_tracking', 'x_position', 'y_tracking', 'nn_correction_force',
                  'nn_correction_position'):
-        assert (ROOT / 'docs' / 'figures' / f'{name}.png').stat().st_size > 10_000
+        for sub in ('', 'harsh'):
+            assert (ROOT / 'docs' / 'figures' / sub / f'{name}.png').stat().st_size > 10_000

@@ -25,9 +25,11 @@ def main(argv):
     bags, root = argv[1], argv[2]
     figures = os.path.join(root, 'docs', 'figures')
     os.makedirs(figures, exist_ok=True)
+    os.makedirs(os.path.join(figures, 'harsh'), exist_ok=True)
     for name in FIGURES:
-        shutil.copyfile(os.path.join(bags, 'figures', f'{name}.png'),
-                        os.path.join(figures, f'{name}.png'))
+        for sub in ('', 'harsh'):  # the paper's three runs, the harsh pair
+            shutil.copyfile(os.path.join(bags, 'figures', sub, f'{name}.png'),
+                            os.path.join(figures, sub, f'{name}.png'))
     readme_path = os.path.join(root, 'README.md')
     with open(readme_path, encoding='utf-8') as f:
         readme = f.read()

@@ -27,7 +27,8 @@ conditions:
     description: the robot starts outside its workspace (the plant raises)
     set: {y_centre: 2.0}
   - name: diverging
-    set: {compensator.network.learning_rates: [10.0, 7.0]}
+    description: tracker gains 100 times the stable bound (the correction saturates at once)
+    set: {compensator.learning.tracker_gains: [1.0, 1.0]}
   - name: fine
 """
 
@@ -53,7 +54,7 @@ def test_raising_and_diverging_runs_are_rows_with_their_reason(tmp_path):
     assert rows['unreachable/p000/s1/network']['verdict'] == 'error'
     diverged = rows['diverging/p000/s1/network']
     assert diverged['status'] == 'ok' and int(diverged['divergence_trips']) >= 1
-    assert diverged['divergence_reason'] and float(diverged['first_divergence_s']) < 0.1
+    assert diverged['divergence_reason'] and float(diverged['first_divergence_s']) < 0.2
     assert diverged['verdict'] == 'fail' and 'diverged' in diverged['failed'].split()
     assert rows['fine/p000/s1/network']['status'] == 'ok'
     summary = (out / 'summary.md').read_text()

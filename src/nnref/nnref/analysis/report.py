@@ -135,7 +135,8 @@ def format_claims(reports):
     The claims are those of the paper reproduction (README 'Results'): first contact at
     0.13 +- 0.03 s, nominal force within +-1 N after settling into +-5 %, y RMS <= 1 mm after
     0.5 s; compensated: the targets of the robustness work, force RMS over the last second
-    <= min(0.5 N, uncertain's) and y RMS after 0.5 s <= min(0.5 mm, 0.2 x uncertain's).
+    <= min(0.5 N, uncertain's) and y RMS after 0.5 s <= min(0.5 mm, 0.2 x uncertain's). With
+    the harsh pair (unknown_model, unknown_model_compensated) also its claims.
     """
     m = {r.label: r.metrics for r in reports}
     nom, unc, com = m['nominal'], m['uncertain'], m['compensated']
@@ -168,9 +169,29 @@ def format_claims(reports):
         ('the same, ±2 % band', f'inside ±2 % for good from {settle_2}',
          com.settling_time_2 is not None and com.settling_time_2 <= 0.5),
     ]
+    if {'unknown_model', 'unknown_model_compensated'} <= set(m):
+        rows += _harsh_claims(m['unknown_model'], m['unknown_model_compensated'])
     lines = ['| claim | measured | |', '|---|---|---|']
     lines += [f'| {claim} | {measured} | {_verdict(ok)} |' for claim, measured, ok in rows]
     return '\n'.join(lines) + '\n'
+
+
+def _harsh_claims(unk, com):
+    """Return the claims of the harsh pair (issues 12 and 13): degraded, then restored."""
+    f_ratio = unk.force_rms_error_last_second / com.force_rms_error_last_second
+    return [
+        ('unknown_model: force "much degraded" (Sec. V-C), RMS over the last second ≥ 5 N',
+         f'{unk.force_rms_error_last_second:.2f} N; y RMS after 0.5 s '
+         f'{1e3 * unk.y_rms_error_after_0_5:.1f} mm', unk.force_rms_error_last_second >= 5.0),
+        ("unknown_model_compensated: RMS force error over the last second ≤ 0.5 N and ≥ 10× "
+         "smaller than unknown_model's",
+         f'{com.force_rms_error_last_second:.3f} N, {f_ratio:.0f}× smaller',
+         com.force_rms_error_last_second <= 0.5 and f_ratio >= 10.0),
+        ('unknown_model_compensated: RMS y error after 0.5 s ≤ 0.5 mm',
+         f'{1e3 * com.y_rms_error_after_0_5:.3f} mm', com.y_rms_error_after_0_5 <= 0.5e-3),
+        ('unknown_model_compensated: no contact loss', f'{com.contact_losses}',
+         com.contact_losses == 0),
+    ]
 
 
 def to_json(reports):

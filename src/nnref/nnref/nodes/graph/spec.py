@@ -46,8 +46,12 @@ NODE_CLASSES = {
 START_ORDER = ('recorder', 'controller', 'compensator', 'trajectory', 'plant')
 """Processes start in this order: the plant last, it waits for the others."""
 COMPENSATED_FILE = 'compensated.yaml'
-DEMO_SCENARIOS = ('nominal', 'uncertain', 'compensated')
-"""The paper's three runs (scripts/demo.sh)."""
+PAPER_SCENARIOS = ('nominal', 'uncertain', 'compensated')
+"""The paper's three runs (Sec. V-B and V-C)."""
+HARSH_SCENARIOS = ('unknown_model', 'unknown_model_compensated')
+"""The paper's model 'assumed to be unknown' (Sec. V-A), without and with the compensator."""
+DEMO_SCENARIOS = PAPER_SCENARIOS + HARSH_SCENARIOS
+"""What scripts/demo.sh runs by default: the paper's three runs, then the harsh pair."""
 CELL_NAMES = tuple(name for name in SCENARIO_NAMES if name not in CELLS)
 """The scenarios without a compensator: the robot cells (scripts/cell.sh)."""
 REMAPS_WITHOUT_COMPENSATOR = {'trajectory': ((DESIRED_TRAJECTORY, REFERENCE_TRAJECTORY),)}
