@@ -55,7 +55,8 @@ def test_no_target_yet_waits_without_counting_misses(ros_context):
     node = ControllerNode(context=ros_context)
     try:
         sent = []
-        node.out[JOINT_COMMAND] = type('Pub', (), {'publish': lambda self, msg: sent.append(msg)})()
+        publisher = type('Pub', (), {'publish': lambda self, msg: sent.append(msg)})
+        node.out[JOINT_COMMAND] = publisher()
         stamp = node.steps.stamp(0)
         node._on_joint_state(joint_state_msg(stamp, (0.2, 1.9), (0.0, 0.0), (0.0, 0.0)))
         node._on_wrench(wrench_msg(stamp, (0.0, 0.0)))
