@@ -10,10 +10,10 @@ from nnref.nodes.graph.spec import graph
 CONFIG = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..', 'config'))
 
 
-def recorder_args(output, scenario='compensated'):
-    """Return the `ros2 run nnref recorder` command line of ``scenario``'s graph (scripts')."""
+def recorder_args(output, *extra, scenario='compensated'):
+    """Return the `ros2 run nnref recorder` command line of ``scenario``'s graph, then ``extra``."""
     run = graph(scenario, record=str(output), start=(), directory=CONFIG).run('recorder')
-    return ['ros2', 'run', 'nnref', 'recorder', *run.ros_args()]
+    return ['ros2', 'run', 'nnref', 'recorder', *run.ros_args(), *extra]
 
 
 def node_args(name, scenario, *extra):

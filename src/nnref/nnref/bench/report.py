@@ -4,7 +4,7 @@
 multiproc_recorded.json, floor.json, rt.json, twohost.json, recorder.json and memory.txt
 (whichever exist; a
 missing figure reads n/a in the table and nan or -1 in the BENCH line) and prints a markdown
-table against the targets of issue 8, then
+table against the targets of issues 8 and 14, then
 
 ``BENCH core_us=<float> nn_us=<float> inproc_us=<float> ratio=<float> multiproc_rtf=<float>
 rt_missed=<int> rt_p99_ms=<float>`` as its last line.
@@ -138,14 +138,15 @@ def figures(directory):
     floor_rtf = PERIOD_US / floor_us if floor_us > 0 else math.nan
     rows.append(('messaging floor: the same topics and QoS, nodes that compute nothing '
                  '(EventsExecutor): µs/step (x real time)',
-                 f'{f(floor_us, "%.0f")} ({f(floor_rtf)}x)'
-                 + (f'; graph alone / floor {inproc_us / floor_us:.2f}' if floor_us > 0 else ''),
-                 '', ''))
-    rows.append(('ratio in-process graph / core (best executor, graph alone)',
-                 f(bench['ratio']), '≤ 3',
-                 ok(None if math.isnan(bench['ratio']) else bench['ratio'] <= 3.0)))
-    for data, what, target in ((multi, 'graph alone', '≥ 3x'),
-                               (multi_rec, 'with the recorder', '')):
+                 f'{f(floor_us, "%.0f")} ({f(floor_rtf)}x)', '', ''))
+    over_floor = inproc_us / floor_us if floor_us > 0 else math.nan
+    rows.append(('ratio in-process graph (best executor, graph alone) / messaging floor '
+                 '(issue 14)', f(over_floor, '%.2f'), '≤ 1.3',
+                 ok(None if math.isnan(over_floor) else over_floor <= 1.3)))
+    rows.append(('ratio in-process graph / core (best executor, graph alone; the retired '
+                 'target was ≤ 3, below the messaging floor)', f(bench['ratio']), '', ''))
+    for data, what, target in ((multi, 'graph alone', ''),
+                               (multi_rec, 'with the recorder', '≥ 3x')):
         label = f'multi-process lockstep graph, {what}: µs/step (x real time)'
         if data:
             rows.append((label, f'{data["us_per_step"]:.0f} ({data["rtf"]:.2f}x, '

@@ -218,11 +218,11 @@ def main(argv=None):
             shown = os.path.relpath(args.spec)
             shown = args.spec if shown.startswith('..') else shown
             written = publish('.', shown, verdict_table(spec, rows),
-                              published_figures(spec, figures))
+                              published_figures(spec, figures), summary_path)
         except (OSError, ValueError) as exc:
             _fail(f'--publish: {exc}')
-        print(f'[study] published: the table in {written[0]}, {len(written) - 1} figures',
-              file=sys.stderr)
+        print(f'[study] published: the table in {written[0]}, the summary in {written[1]}, '
+              f'{len(written) - 2} figures', file=sys.stderr)
     return 0
 
 
