@@ -1,11 +1,11 @@
 """The compensator node after an outage: it skips the steps the plant has passed, and waits."""
 
 import pytest
-from rclpy.time import Time
 
 from nnref.core.signals import ReferencePoint
 from nnref.nodes.compensator_node import CompensatorNode
 from nnref.nodes.interface.messages import (
+    clock_msg,
     joint_state_msg,
     StepClock,
     target_wrench_msg,
@@ -36,9 +36,8 @@ def _feed(node, k):
 
 
 def _set_clock(node, k):
-    """Set the node's sim clock to step k (as a /clock message would; use_sim_time is on)."""
-    node.get_clock().set_ros_time_override(Time(nanoseconds=k * 5_000_000,
-                                                clock_type=node.get_clock().clock_type))
+    """Deliver the plant's /clock message of step k to the node."""
+    node._on_clock(clock_msg(STEPS.stamp(k)))
 
 
 @pytest.fixture

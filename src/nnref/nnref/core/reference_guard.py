@@ -29,6 +29,7 @@ from nnref.core.signals import ReferencePoint
 REJECTION_REASONS = ('frame', 'non_finite', 'workspace', 'limits', 'rate', 'offset', 'stale',
                      'out_of_order', 'future', 'conflict', 'malformed')
 RECOVERY_MODES = ('auto', 'latch')
+CANDIDATES_PER_STEP = 4  # references kept for one lockstep step: the first and its fallbacks
 
 
 @dataclass(frozen=True)
@@ -122,8 +123,9 @@ class ReferenceGuard:
         self.lost = False
         self.lost_step = None
         self.events = []
-        self._pending = {}
+        self._pending = {}  # step -> accepted references (lockstep: the first, then fallbacks)
         self._last_offered = None
+        self._last_used = None  # the step where last_valid was used
 
     def has(self, k):
         """Return True if an accepted reference for step k is waiting (lockstep)."""
@@ -165,9 +167,13 @@ class ReferenceGuard:
             if k_now is not None and k < k_now - c.max_missed_steps:
                 return self.reject('stale')
         else:
-            previous = self._pending.get(k)
-            if previous is not None:
-                return None if previous == point else self.reject('conflict')
+            candidates = self._pending.get(k)
+            if candidates:
+                if point in candidates:
+                    return None  # an exact repeat
+                if len(candidates) < CANDIDATES_PER_STEP:
+                    candidates.append(point)  # a fallback only (see select)
+                return self.reject('conflict')
             if k_done is not None and k <= k_done:
                 if k == self.last_valid_step and point == self._last_offered:
                     return None  # an answer to a re-published step
@@ -180,11 +186,33 @@ class ReferenceGuard:
         if self.latest:
             self._pending = {k: point}
         else:
-            self._pending[k] = point
+            self._pending[k] = [point]
             if len(self._pending) > 4 * (c.max_lead_steps + 1):
                 del self._pending[min(self._pending)]
         if self.newest_step is None or k > self.newest_step:
             self.newest_step = k
+        return None
+
+    def usable(self, k, tool=None):
+        """Return True if an accepted reference of step k passes the checks at use (lockstep)."""
+        return any(self._unusable(k, point, tool) is None for point in self._pending.get(k, ()))
+
+    def _unusable(self, k, point, tool):
+        """Return why ``point`` cannot be used at step k ('rate', 'offset'), or None.
+
+        The rate allowance is checked again here, from the step where the last valid
+        reference was used to the step of use k: a reference stamped ahead had the allowance
+        of its stamp's distance when it arrived, but is used after the references between.
+        """
+        c = self.config
+        if self.last_valid is not None:
+            steps = max(1, k - self._last_used)
+            if math.hypot(point.x - self.last_valid.x,
+                          point.y - self.last_valid.y) > c.max_step * steps:
+                return 'rate'
+        if tool is not None and not math.hypot(point.x - tool[0],
+                                               point.y - tool[1]) <= c.max_offset:
+            return 'offset'
         return None
 
     def select(self, k, tool=None):
@@ -199,20 +227,23 @@ class ReferenceGuard:
         self.events = []
         c = self.config
         if self.latest:
-            candidate = None
+            candidates = ()
             if self._pending:
                 (step, candidate), = self._pending.items()
+                candidates = (candidate,)
                 self._pending = {}
         else:
             step = k
-            candidate = self._pending.pop(k, None)
+            candidates = self._pending.pop(k, ())
             for old in [key for key in self._pending if key < k]:
                 del self._pending[old]
-        if (candidate is not None and tool is not None
-                and not math.hypot(candidate.x - tool[0], candidate.y - tool[1])
-                <= c.max_offset):
-            self.reject('offset')
-            candidate = None
+        candidate = None
+        for point in candidates:
+            reason = self._unusable(k, point, tool)
+            if reason is None:
+                candidate = point
+                break
+            self.reject(reason)
         if candidate is not None:
             self.missed = 0
             if self.lost:
@@ -222,6 +253,7 @@ class ReferenceGuard:
                     self.events.append('recovered')
             if not self.lost:
                 self.last_valid, self.last_valid_step = candidate, step
+                self._last_used = k
                 self._last_offered = candidate
                 return candidate
         else:

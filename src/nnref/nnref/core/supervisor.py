@@ -68,11 +68,15 @@ class ControllerSupervisor:
         """Validate the reference stamped step k; return None or the rejection reason."""
         return self.guard.offer(k, frame_id, point, k_now=k_now, k_done=k_done)
 
+    def valid_target(self, desired_force):
+        """Return True if ``desired_force`` [N] is finite and within [0, max_desired_force]."""
+        return (math.isfinite(desired_force)
+                and 0.0 <= desired_force <= self.config.safety.max_desired_force)
+
     def target(self, desired_force):
         """Return the desired force to use: ``desired_force`` if valid, else the last one."""
         if desired_force is not None:
-            if (math.isfinite(desired_force)
-                    and 0.0 <= desired_force <= self.config.safety.max_desired_force):
+            if self.valid_target(desired_force):
                 self.last_target = desired_force
             else:
                 self.counters['targets_rejected'] += 1
@@ -81,6 +85,14 @@ class ControllerSupervisor:
     def ready(self):
         """Return True once a valid reference and target have been seen."""
         return self.guard.ready()
+
+    def reference_usable(self, k, q):
+        """Return True if an accepted reference of step k can be used at joint angles q."""
+        try:
+            x, y = self._kin.kinematics(q[0], q[1])[:2]
+        except (ArithmeticError, ValueError):
+            return False
+        return self.guard.usable(k, (x, y))
 
     def step(self, k, q, qd, force, desired_force):
         """Return the torque of step k, or None while no valid reference/target exists yet.

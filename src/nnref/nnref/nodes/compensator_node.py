@@ -5,18 +5,27 @@ republishes the rewritten trajectory on the controller's reference topic. Nothin
 never talks to the controller in any other way.
 """
 
+import dataclasses
 from dataclasses import dataclass
+import math
 import os
+
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
 from nnref.core.compensator import CompensatorConfig, ReferenceCompensator
 from nnref.core.schema import check, param, section
 from nnref.nodes.interface.messages import (
+    BASE_FRAME,
     correction_msg,
+    force_from_msg,
     measurement_from_msgs,
     reference_from_msg,
     trajectory_msg,
 )
+from nnref.nodes.interface.qos import STEP_QOS
 from nnref.nodes.interface.topics import (
+    CLOCK,
     CORRECTION,
     DESIRED_TRAJECTORY,
     JOINT_STATES,
@@ -33,6 +42,10 @@ from nnref.nodes.runtime.node import (
     WARN,
 )
 from nnref.nodes.runtime.parameters import ConfigurationError
+
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.BEST_EFFORT)
+"""The sim clock as rclpy's time source takes it: the newest at once, nothing replayed."""
 
 
 @dataclass(frozen=True)
@@ -77,10 +90,11 @@ class CompensatorNode(NnrefNode):
     It never answers a step that comes too late ('late_steps_skipped'): in lockstep one the
     plant has passed (it publishes step k + 1 only once the command of step k was computed,
     so a later reference is never used), in real time one more than ``STALE_STEPS`` behind.
-    The plant's newest step is that of the sim clock (rclpy's /clock subscription is best
-    effort, depth 1: the newest clock arrives at once, nothing is replayed) or of the newest
-    joint state. After an outage the publishers replay up to ``STEP_QOS.depth`` old steps,
-    and a lockstep plant runs on while the controller holds.
+    The plant's newest step is that of the sim clock (its own /clock subscription, best
+    effort, depth 1: the newest clock arrives at once, nothing is replayed; validated, as
+    the node does not run on ROS time) or of the newest joint state. After an outage the
+    publishers replay up to ``STEP_QOS.depth`` old steps, and a lockstep plant runs on while
+    the controller holds.
     Inputs coming back after an outage ('inputs_lost', or lost steps: 'resyncs') and, in
     lockstep, every late step pause learning until ``RESYNC_STEPS`` steps were answered in
     time: eq. (25) would judge outputs the controller never used (measured across two hosts:
@@ -94,6 +108,7 @@ class CompensatorNode(NnrefNode):
 
     STALE_STEPS = 10
     RESYNC_STEPS = 10
+    CLOCK_LEAD = 2 * STEP_QOS.depth
 
     def __init__(self, **kwargs):
         """Build the compensator from parameters; load warm-start weights if asked."""
@@ -118,13 +133,16 @@ class CompensatorNode(NnrefNode):
         self._phi = self._reference = None  # the messages, built at the first step, refilled
         self._newest_sensor = -1  # the newest /joint_states step received
         self._skipped = -1  # the newest step skipped as too late
+        self._clock_step = -1  # the plant's step by its sim clock (_on_clock)
+        self.create_subscription(Clock, CLOCK, self._on_clock, CLOCK_QOS)
         self.watch_sensors(options.sensor_timeout, 'inputs_lost', 'not publishing', WARN)
 
     def _on_joint_state(self, msg):
         outage = 'inputs_lost' in self.faults
-        k = self.sensor_step(msg)
-        if k is None:
+        step = self.sensor_step(msg)
+        if step is None:
             return
+        k, sample = step
         if (self.sensor_gap or outage) and k > self.last_step >= 0:
             self.compensator.pause_learning(self.RESYNC_STEPS)
             self.count('resyncs')
@@ -134,21 +152,64 @@ class CompensatorNode(NnrefNode):
         if k < self.last_step:
             self._newest_sensor, self._skipped = k, -1  # a time jump: the join resets
         self._newest_sensor = max(self._newest_sensor, k)
-        self.join.offer(JOINT_STATES, k, msg)
+        self.join.offer(JOINT_STATES, k, sample)
+
+    def _on_clock(self, msg):
+        """Take the plant's sim clock: its current step, if it is plausible.
+
+        Rejected ('clock_rejected_<reason>'): a time before 0 or off the nanosecond range
+        ('invalid'), and a step more than ``CLOCK_LEAD`` ahead of the newest joint state
+        ('future'): after an outage the plant can be at most the publishers' replay depth
+        (``STEP_QOS.depth``) ahead of the replayed steps, a far clock is not the plant's.
+        """
+        t = msg.clock
+        if t.sec < 0 or not 0 <= t.nanosec < 1_000_000_000:
+            self.reject(CLOCK, 'invalid', None)
+            return
+        k = self.steps.index(t)
+        if k > max(self._newest_sensor, 0) + self.CLOCK_LEAD:
+            self.reject(CLOCK, 'future', k)
+            return
+        self._clock_step = k
 
     def _on_wrench(self, msg):
-        self.join.offer(WRENCH, self.step_of(msg.header.stamp), msg)
+        k = self.step_of(msg.header.stamp)
+        force, reason = force_from_msg(msg)
+        if reason is None and self.input_ahead(k):
+            reason = 'future'
+        if reason is not None:
+            self.reject(WRENCH, reason, k)
+            return
+        self.join.offer(WRENCH, k, force)
 
     def _on_desired(self, msg):
+        k = self.step_of(msg.header.stamp)
         try:
             point = reference_from_msg(msg)
         except (ValueError, IndexError):
-            self.count('desired_rejected_malformed')
+            self.reject(DESIRED_TRAJECTORY, 'malformed', k)
             return
-        self.join.offer(DESIRED_TRAJECTORY, self.step_of(msg.header.stamp), point)
+        reason = None
+        if msg.header.frame_id != BASE_FRAME:
+            reason = 'frame'
+        elif not all(math.isfinite(v) for v in dataclasses.astuple(point)):
+            reason = 'non_finite'
+        elif self.input_ahead(k):
+            reason = 'future'
+        if reason is not None:
+            self.reject(DESIRED_TRAJECTORY, reason, k)
+            return
+        self.join.offer(DESIRED_TRAJECTORY, k, point)
 
     def _on_target(self, msg):
-        self.join.offer(TARGET_WRENCH, self.step_of(msg.header.stamp), msg.wrench.force.x)
+        k = self.step_of(msg.header.stamp)
+        force = msg.wrench.force.x
+        if not (math.isfinite(force) and force >= 0.0):
+            self.reject(TARGET_WRENCH, 'invalid', k)
+        elif self.input_ahead(k):
+            self.reject(TARGET_WRENCH, 'future', k)
+        else:
+            self.join.offer(TARGET_WRENCH, k, force)
 
     def _time_jump(self, k, last):
         self.set_fault('time_jump', f'sensor time jumped back from step {last} to {k} '
@@ -194,7 +255,7 @@ class CompensatorNode(NnrefNode):
         """
         if k <= self._skipped:
             return True
-        plant = max(self._newest_sensor, self.steps.index(self.get_clock().now().to_msg()))
+        plant = max(self._newest_sensor, self._clock_step)
         if k >= plant - (0 if self.lockstep else self.STALE_STEPS):
             return False
         self._skipped = k

@@ -13,9 +13,9 @@ from nnref.core.schema import check, param, section
 from nnref.core.supervisor import ControllerSupervisor
 from nnref.core.timing import period_param, ReferenceTiming
 from nnref.nodes.interface.messages import (
+    force_from_msg,
     joint_command_msg,
     reference_from_msg,
-    sensors_from_msgs,
 )
 from nnref.nodes.interface.topics import (
     JOINT_COMMAND,
@@ -35,6 +35,7 @@ from nnref.nodes.runtime.node import (
 
 WAIT_CREDIT = 0.02  # s of waiting one lockstep timeout check may count (its period: 2 ms)
 SENSORS = (JOINT_STATES, WRENCH)  # the inputs a step cannot be computed without
+INPUT_LEAD = 2  # steps a wrench or target may be ahead of the newest joint state (input_ahead)
 
 
 @dataclass(frozen=True)
@@ -113,20 +114,31 @@ class ControllerNode(NnrefNode):
         self._timed_out = False
         self._logged_reasons = set()
         self._timing = ReferenceTiming()  # monitoring only: never changes what is computed
+        # No input of step k can exist before the plant published step k - 1 and this node
+        # saw it (in real time: a step or two of delivery order between the topics).
+        self.input_lead = INPUT_LEAD
         if self.lockstep:
             self.wall_timer(0.002, self._check_timeout)
 
     def _on_joint_state(self, msg):
-        k = self.sensor_step(msg)
-        if k is None:
+        step = self.sensor_step(msg)
+        if step is None:
             return
+        k, sample = step
         self._timing.sensors(k, time.monotonic())
-        self.join.offer(JOINT_STATES, k, msg)
+        self.join.offer(JOINT_STATES, k, sample)
         if self.lockstep and self._waiting is None and k > self.last_step:
             self._waiting = (k, 0.0, self.wall_now())  # for the rest of step k
 
     def _on_wrench(self, msg):
-        self.join.offer(WRENCH, self.step_of(msg.header.stamp), msg)
+        k = self.step_of(msg.header.stamp)
+        force, reason = force_from_msg(msg)
+        if reason is None and self.input_ahead(k):
+            reason = 'future'
+        if reason is not None:
+            self.reject(WRENCH, reason, k)
+            return
+        self.join.offer(WRENCH, k, force)
 
     def _on_reference(self, msg):
         k = self.step_of(msg.header.stamp)
@@ -139,6 +151,10 @@ class ControllerNode(NnrefNode):
             reason = self.supervisor.offer(k, msg.header.frame_id, point,
                                            k_now=self.join.newest,
                                            k_done=done if done >= 0 else None)
+        if reason == 'conflict':
+            # A second reference for step k, kept as a fallback: a step waiting for a usable
+            # reference (_compute) may take it.
+            self.join.retry(k)
         if reason is not None:
             if reason not in self._logged_reasons:
                 self._logged_reasons.add(reason)
@@ -149,7 +165,15 @@ class ControllerNode(NnrefNode):
         self.join.offer(REFERENCE_TRAJECTORY, k, point)
 
     def _on_target(self, msg):
-        self.join.offer(TARGET_WRENCH, self.step_of(msg.header.stamp), msg.wrench.force.x)
+        k = self.step_of(msg.header.stamp)
+        force = msg.wrench.force.x
+        if not self.supervisor.valid_target(force):
+            self.supervisor.counters['targets_rejected'] += 1
+            return
+        if self.input_ahead(k):
+            self.reject(TARGET_WRENCH, 'future', k)
+            return
+        self.join.offer(TARGET_WRENCH, k, force)
 
     def _compute(self, k, values):
         if self.lockstep:
@@ -166,10 +190,17 @@ class ControllerNode(NnrefNode):
         sup = self.supervisor
         held = sup.guard.held
         js = values[JOINT_STATES]
-        tau = sup.step(k, *sensors_from_msgs(js, values[WRENCH]), target)
+        if (self.lockstep and not self._timed_out
+                and self.publisher_counts.get(REFERENCE_TRAJECTORY, 0) > 1
+                and not sup.reference_usable(k, js.q)):
+            # Another publisher is on the reference topic and the reference of step k taken
+            # so far cannot be used here (a foreign one, stamped ahead): wait for the next
+            # one, up to the reference timeout, instead of holding.
+            return
+        tau = sup.step(k, js.q, js.qd, values[WRENCH], target)
         if tau is None:
             return  # no valid reference or target yet: nothing to command
-        self._command = joint_command_msg(js.header.stamp, tau, self._command)
+        self._command = joint_command_msg(self.steps.stamp(k), tau, self._command)
         self.join.answer(k, ((self.out[JOINT_COMMAND], self._command),))
         self._waiting = None
         self.count('commands')

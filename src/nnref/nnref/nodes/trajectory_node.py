@@ -45,8 +45,9 @@ class TrajectoryNode(NnrefNode):
         self._target = self._point = None  # the messages, built at the first step, then refilled
 
     def _on_joint_state(self, msg):
-        k = self.sensor_step(msg, need_state=False)
-        self.join.offer(JOINT_STATES, k, msg)
+        step = self.sensor_step(msg)
+        if step is not None:
+            self.join.offer(JOINT_STATES, step[0], step[1])
 
     def _compute(self, k, values):
         t = self.steps.time(k)

@@ -7,6 +7,9 @@ before) in place: a node keeps one message per publisher and refills it every st
 of a node's step).
 """
 
+import math
+from typing import NamedTuple
+
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Transform, Twist, Vector3Stamped, WrenchStamped
@@ -161,19 +164,84 @@ def trajectory_msg(stamp, ref, into=None):
     return into
 
 
-def joint_state_valid(msg):
-    """Return True if a /joint_states message has the two positions and velocities we need."""
-    return len(msg.position) == 2 and len(msg.velocity) == 2
+JOINT_POSITION_LIMIT = 2.0 * math.pi
+"""|q| [rad] beyond which a joint state is rejected ('bounds'): one turn of a joint, which the
+two-link arm pressing on its wall never makes (a normal run stays within 0 .. 2.5 rad)."""
+JOINT_SPEED_LIMIT = 100.0
+"""|q̇| [rad/s] beyond which a joint state is rejected ('bounds'): a tool speed of up to 80 m/s,
+far above the protective stop's 1 m/s (a real fast motion is stopped, not rejected)."""
+EFFORT_LIMIT = 1e4
+"""|τ| [N·m] of a joint state's effort beyond which it is rejected: 50 times the torque limit."""
+FORCE_SENSOR_LIMIT = 1e4
+"""|F| [N] per axis of a wrench beyond which it is rejected ('bounds'): 100 times the protective
+stop's force limit (a real excessive force stops the arm, it is not rejected); no 5 kg arm
+can exert more, so such a reading is a broken sensor or a foreign message."""
 
 
-def sensors_from_msgs(joint_state, wrench):
-    """Return (q, qd, force) of one step from /joint_states and /ft_sensor/wrench (tuples)."""
-    position, velocity, force = joint_state.position, joint_state.velocity, wrench.wrench.force
-    return (position[0], position[1]), (velocity[0], velocity[1]), (force.x, force.y)
+class JointSample(NamedTuple):
+    """A validated /joint_states sample, in ``JOINT_NAMES`` order (tuples of two)."""
+
+    q: tuple
+    qd: tuple
+    effort: tuple
 
 
-def measurement_from_msgs(t, joint_state, wrench):
-    """Return the core Measurement of one step from /joint_states and /ft_sensor/wrench."""
-    effort = tuple(joint_state.effort) if len(joint_state.effort) == 2 else (0.0, 0.0)
-    q, qd, force = sensors_from_msgs(joint_state, wrench)
-    return Measurement(t=t, q=q, qd=qd, force=force, effort=effort)
+def _bounded(values, limit):
+    """Return 'non_finite', 'bounds' or None for a sequence of floats."""
+    for v in values:
+        if not math.isfinite(v):
+            return 'non_finite'
+    for v in values:
+        if abs(v) > limit:
+            return 'bounds'
+    return None
+
+
+def joint_sample_from_msg(msg):
+    """Return (JointSample, None) for a valid /joint_states message, else (None, reason).
+
+    The joints are mapped by name: exactly ``JOINT_NAMES``, in any order ('names' otherwise);
+    two positions and velocities, no effort or two ('malformed'); finite ('non_finite') and
+    within ``JOINT_POSITION_LIMIT``, ``JOINT_SPEED_LIMIT``, ``EFFORT_LIMIT`` ('bounds').
+    """
+    names = msg.name
+    if len(names) != 2:
+        return None, 'names'
+    if names[0] == JOINT_NAMES[0] and names[1] == JOINT_NAMES[1]:
+        order = (0, 1)
+    elif names[0] == JOINT_NAMES[1] and names[1] == JOINT_NAMES[0]:
+        order = (1, 0)
+    else:
+        return None, 'names'
+    position, velocity, effort = msg.position, msg.velocity, msg.effort
+    if len(position) != 2 or len(velocity) != 2 or len(effort) not in (0, 2):
+        return None, 'malformed'
+    i, j = order
+    q, qd = (position[i], position[j]), (velocity[i], velocity[j])
+    tau = (effort[i], effort[j]) if effort else (0.0, 0.0)
+    reason = (_bounded(q, JOINT_POSITION_LIMIT) or _bounded(qd, JOINT_SPEED_LIMIT)
+              or _bounded(tau, EFFORT_LIMIT))
+    if reason is not None:
+        return None, reason
+    return JointSample(q=q, qd=qd, effort=tau), None
+
+
+def force_from_msg(msg):
+    """Return ((F_x, F_y), None) for a valid /ft_sensor/wrench message, else (None, reason).
+
+    The wrench must be given in ``BASE_FRAME`` ('frame'), finite ('non_finite') and within
+    ``FORCE_SENSOR_LIMIT`` on every axis ('bounds').
+    """
+    if msg.header.frame_id != BASE_FRAME:
+        return None, 'frame'
+    f, t = msg.wrench.force, msg.wrench.torque
+    reason = _bounded((f.x, f.y, f.z, t.x, t.y, t.z), FORCE_SENSOR_LIMIT)
+    if reason is not None:
+        return None, reason
+    return (f.x, f.y), None
+
+
+def measurement_from_msgs(t, joint_sample, force):
+    """Return the core Measurement of one step from its JointSample and force (F_x, F_y)."""
+    return Measurement(t=t, q=joint_sample.q, qd=joint_sample.qd, force=force,
+                       effort=joint_sample.effort)

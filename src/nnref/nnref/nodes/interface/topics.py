@@ -44,7 +44,7 @@ class Endpoints:
     """The step topics of one graph node: what it subscribes to and what it publishes.
 
     ``publishes`` is in the order the node publishes them within a step. Every graph node also
-    publishes /diagnostics and, on sim time, subscribes to /clock (rclpy's time source).
+    publishes /diagnostics; the compensator also reads /clock (validated, not as ROS time).
     """
 
     subscribes: tuple

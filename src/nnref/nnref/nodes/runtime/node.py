@@ -14,9 +14,19 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from nnref.core.schema import param
-from nnref.nodes.interface.messages import joint_state_valid, MESSAGE_TYPES, StepClock
+from nnref.nodes.interface.messages import joint_sample_from_msg, MESSAGE_TYPES, StepClock
 from nnref.nodes.interface.qos import STEP_QOS
-from nnref.nodes.interface.topics import DIAGNOSTICS, ENDPOINTS, STEP_CLOCK
+from nnref.nodes.interface.topics import (
+    CLOCK,
+    DESIRED_TRAJECTORY,
+    DIAGNOSTICS,
+    ENDPOINTS,
+    JOINT_STATES,
+    REFERENCE_TRAJECTORY,
+    STEP_CLOCK,
+    TARGET_WRENCH,
+    WRENCH,
+)
 from nnref.nodes.runtime.join import StepJoin
 from nnref.nodes.runtime.parameters import declare_config, reject_unknown
 
@@ -24,6 +34,12 @@ OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.E
 TIMING_MODES = ('lockstep', 'realtime')
 HEARD_CHECK = 0.01  # s between the checks of ``when_heard``
 HEARD_PATIENCE = 5.0  # s of waiting in ``when_heard`` before the unheard topics are logged
+MAX_STEP_GAP = STEP_QOS.depth  # steps a /joint_states may skip (a replayed outage) unconfirmed
+CONFIRM_STEPS = 3  # consecutive steps that confirm a sequence farther ahead (sequence_problem)
+RESTART_SILENCE = 0.5  # s without an accepted /joint_states before a step 0 is a restart
+PUBLISHER_CHECK = 1.0  # s between the checks for a second publisher (check_publishers)
+SINGLE_SOURCE = (JOINT_STATES, WRENCH, REFERENCE_TRAJECTORY, TARGET_WRENCH, DESIRED_TRAJECTORY)
+PLANT_TOPICS = {JOINT_STATES, WRENCH, CLOCK}
 
 
 def timing_param():
@@ -52,11 +68,12 @@ class ConfiguredNode(Node):
     CONFIG = None
     OPTIONS = None
     PREFIX = ''
+    SIM_TIME = True
 
     def __init__(self, **kwargs):
-        """Create node ``NAME``; sim time is on unless a parameter override says otherwise."""
+        """Create node ``NAME``; ``use_sim_time`` is ``SIM_TIME`` unless overridden."""
         overrides = list(kwargs.pop('parameter_overrides', None) or [])
-        if not any(p.name == 'use_sim_time' for p in overrides):
+        if self.SIM_TIME and not any(p.name == 'use_sim_time' for p in overrides):
             overrides.append(Parameter('use_sim_time', value=True))
         super().__init__(self.NAME, parameter_overrides=overrides, **kwargs)
         self.exit_status = 0  # set by shutdown() when its work failed (the process exits so)
@@ -106,8 +123,13 @@ class ConfiguredNode(Node):
 class NnrefNode(ConfiguredNode):
     """A graph node: step topics from ``ENDPOINTS[name]``, step clock, /diagnostics.
 
-    ``OPTIONS`` has ``timing`` and, unless ``CONFIG`` has it, ``period``.
+    ``OPTIONS`` has ``timing`` and, unless ``CONFIG`` has it, ``period``. A graph node does
+    not run on ROS time (``SIM_TIME`` False): it stamps and counts by step (``StepClock``)
+    and times on the steady clock, so a foreign /clock (rclpy's time source dies on one
+    before 0 s) cannot touch it; the compensator reads /clock itself, validated.
     """
+
+    SIM_TIME = False
 
     def __init__(self, **kwargs):
         """Create node ``NAME`` and the publishers of its step topics (``self.out[topic]``)."""
@@ -120,6 +142,10 @@ class NnrefNode(ConfiguredNode):
         self._published_step = -1
         self._sensor_fault = None  # (fault, consequence, level) of watch_sensors
         self._sensor_step_seen = None  # the step of the last /joint_states (note_sensor_step)
+        self._sensor_wall = 0.0  # steady time [s] of the last accepted /joint_states
+        self._candidate = None  # (step, count) of a sequence far ahead (sequence_problem)
+        self.input_lead = MAX_STEP_GAP  # steps a non-lead input may be ahead (input_ahead)
+        self.publisher_counts = {}  # topic -> publishers of an input (check_publishers)
         self.sensor_gap = False  # the last /joint_states came after lost steps
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self.out = {topic: self.create_publisher(MESSAGE_TYPES[topic], topic, STEP_QOS)
@@ -133,6 +159,7 @@ class NnrefNode(ConfiguredNode):
         self.lockstep = options.timing == 'lockstep'
         self.steps = StepClock(period)
         self.create_timer(1.0, self.publish_diagnostics, clock=self.wall_clock)
+        self.wall_timer(PUBLISHER_CHECK, self.check_publishers)
         # Also warms the logger up: rclpy's first log call looks its caller up through every
         # loaded module's path (measured 7-17 ms), which must not happen in the first cycles.
         self.get_logger().info(f'{options.timing} timing, period {period} s')
@@ -157,9 +184,13 @@ class NnrefNode(ConfiguredNode):
             self.when_heard(inputs, lambda: create(STEP_CLOCK))
 
     def join_steps(self, compute, *, required=None, jump=None):
-        """Create ``self.join``, the StepJoin of this node's subscriptions (see ``StepJoin``)."""
+        """Create ``self.join``, the StepJoin of this node's subscriptions (see ``StepJoin``).
+
+        The first accepted sample of an input for a step wins: a later one (a second
+        publisher racing the graph's) cannot replace it.
+        """
         self.join = StepJoin(self.endpoints.subscribes, compute, self.publish_answer,
-                             jump=jump, required=required)
+                             jump=jump, required=required, keep='first')
         return self.join
 
     @staticmethod
@@ -187,24 +218,80 @@ class NnrefNode(ConfiguredNode):
         self._last_sensor_wall = None
         self.wall_timer(0.1, self._check_sensors)
 
-    def sensor_step(self, msg, need_state=True):
-        """Return the step of a /joint_states message after what every node checks on one.
+    def sensor_step(self, msg):
+        """Return (k, JointSample) of a /joint_states message, or None when it is rejected.
 
-        Off-grid stamps and step gaps are reported; the sensor watchdog (``watch_sensors``)
-        sees the message and clears its fault. need_state: return None (counted as
-        'joint_states_rejected') for a message without two positions and velocities.
+        Rejected before it can replace anything, counted as 'joint_states_rejected_<reason>'
+        (``reject``): a sample that is not the plant's (``messages.joint_sample_from_msg``:
+        'names', 'malformed', 'non_finite', 'bounds') or that does not fit the plant's own
+        sequence of steps (``sequence_problem``: 'backward', 'future'). Off-grid stamps and
+        step gaps are reported; the sensor watchdog (``watch_sensors``) sees every accepted
+        message and clears its fault.
         """
         k = self.step_of(msg.header.stamp)
-        if need_state and not joint_state_valid(msg):
-            self.count('joint_states_rejected')
+        sample, reason = joint_sample_from_msg(msg)
+        if reason is None:
+            reason = self.sequence_problem(k)
+        if reason is not None:
+            self.reject(JOINT_STATES, reason, k)
             return None
+        now = time.monotonic()
+        self._sensor_wall = now
         watched = self._sensor_fault is not None
         if watched:
-            self._last_sensor_wall = time.monotonic()
+            self._last_sensor_wall = now
         self.note_sensor_step(k)
         if watched:
             self.clear_fault(self._sensor_fault[0])
-        return k
+        return k, sample
+
+    def sequence_problem(self, k):
+        """Return why a /joint_states step k does not continue the plant's sequence, or None.
+
+        Decided from the accepted sequence alone (a foreign stamp never moves it): the first
+        step heard opens it; the same step again (a re-published step) and steps up to
+        ``MAX_STEP_GAP`` ahead of the newest continue it. Going back is a restarted plant only
+        at step 0 (a plant always starts there) after ``RESTART_SILENCE`` s without an
+        accepted sample (a process restart takes longer); any other backward step is
+        'backward'. A step farther ahead is 'future' until ``CONFIRM_STEPS`` consecutive
+        steps of that new sequence arrived (a plant that ran on during a long outage).
+        """
+        seen = self._sensor_step_seen
+        if seen is None or seen <= k <= seen + MAX_STEP_GAP:
+            self._candidate = None
+            return None
+        if k < seen:
+            if k == 0 and time.monotonic() - self._sensor_wall >= RESTART_SILENCE:
+                self._candidate = None
+                return None
+            return 'backward'
+        candidate = self._candidate
+        if candidate is not None and k in (candidate[0], candidate[0] + 1):
+            n = candidate[1] + (k != candidate[0])
+        else:
+            n = 1
+        if n >= CONFIRM_STEPS:
+            self._candidate = None
+            return None
+        self._candidate = (k, n)
+        return 'future'
+
+    def input_ahead(self, k):
+        """Return True if a non-lead input stamped step k is ahead of what the plant can be at.
+
+        The plant publishes step k + 1 only after step k, so no input of the graph can be
+        more than ``input_lead`` steps ahead of the newest accepted /joint_states step.
+        """
+        seen = self._sensor_step_seen
+        return seen is not None and k > seen + self.input_lead
+
+    def reject(self, topic, reason, k):
+        """Count a rejected input as '<topic>_rejected_<reason>'; log its first one."""
+        key = f'{topic.rsplit("/", 1)[-1]}_rejected_{reason}'
+        self.count(key)
+        if self.counters[key] == 1:
+            self.get_logger().warning(f'{topic} stamped step {k} rejected ({reason}); '
+                                      'further rejections are counted in /diagnostics')
 
     def _check_sensors(self):
         last = self._last_sensor_wall
@@ -238,6 +325,32 @@ class NnrefNode(ConfiguredNode):
                            "a different 'period' in the plant, or lost steps", level=WARN)
         if previous is None or k != previous:
             self._sensor_step_seen = k
+
+    def check_publishers(self):
+        """Report a second publisher on an input that has one source ('second_publisher').
+
+        Every step topic a node subscribes to, and /clock, has one publisher in the graph
+        (the plant, the task, the compensator or the task remapped). More publishers are a
+        foreign participant (or a killed one whose DDS lease has not yet expired): ERROR for
+        the plant's topics, WARN for the others; cleared when one publisher is left. The
+        first valid sample of each step still wins (``join_steps``).
+        """
+        topics = [t for t in self.endpoints.subscribes if t in SINGLE_SOURCE]
+        if self.NAME != 'plant':
+            topics.append(CLOCK)
+        extra = {}
+        for topic in topics:
+            n = self.count_publishers(topic)
+            self.publisher_counts[topic] = n
+            if n > 1:
+                extra[topic] = n
+        if extra:
+            level = ERROR if set(extra) & PLANT_TOPICS else WARN
+            text = ', '.join(f'{t} ({n})' for t, n in sorted(extra.items()))
+            self.set_fault('second_publisher', f'more than one publisher on {text}: the first '
+                           'valid sample of a step is used', level=level)
+        else:
+            self.clear_fault('second_publisher')
 
     def wall_timer(self, period, callback):
         """Create a timer on the steady wall clock (it runs whatever sim time does)."""
