@@ -35,7 +35,6 @@ from nnref.nodes.runtime.node import (
 
 WAIT_CREDIT = 0.02  # s of waiting one lockstep timeout check may count (its period: 2 ms)
 SENSORS = (JOINT_STATES, WRENCH)  # the inputs a step cannot be computed without
-INPUT_LEAD = 2  # steps a wrench or target may be ahead of the newest joint state (input_ahead)
 
 
 @dataclass(frozen=True)
@@ -114,9 +113,6 @@ class ControllerNode(NnrefNode):
         self._timed_out = False
         self._logged_reasons = set()
         self._timing = ReferenceTiming()  # monitoring only: never changes what is computed
-        # No input of step k can exist before the plant published step k - 1 and this node
-        # saw it (in real time: a step or two of delivery order between the topics).
-        self.input_lead = INPUT_LEAD
         if self.lockstep:
             self.wall_timer(0.002, self._check_timeout)
 

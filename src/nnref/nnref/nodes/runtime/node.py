@@ -34,7 +34,7 @@ OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.E
 TIMING_MODES = ('lockstep', 'realtime')
 HEARD_CHECK = 0.01  # s between the checks of ``when_heard``
 HEARD_PATIENCE = 5.0  # s of waiting in ``when_heard`` before the unheard topics are logged
-MAX_STEP_GAP = STEP_QOS.depth  # steps a /joint_states may skip (a replayed outage) unconfirmed
+INPUT_LEAD = 2  # steps another input may be ahead of the newest /joint_states (input_ahead)
 CONFIRM_STEPS = 3  # consecutive steps that confirm a sequence farther ahead (sequence_problem)
 RESTART_SILENCE = 0.5  # s without an accepted /joint_states before a step 0 is a restart
 PUBLISHER_CHECK = 1.0  # s between the checks for a second publisher (check_publishers)
@@ -144,7 +144,6 @@ class NnrefNode(ConfiguredNode):
         self._sensor_step_seen = None  # the step of the last /joint_states (note_sensor_step)
         self._sensor_wall = 0.0  # steady time [s] of the last accepted /joint_states
         self._candidate = None  # (step, count) of a sequence far ahead (sequence_problem)
-        self.input_lead = MAX_STEP_GAP  # steps a non-lead input may be ahead (input_ahead)
         self.publisher_counts = {}  # topic -> publishers of an input (check_publishers)
         self.sensor_gap = False  # the last /joint_states came after lost steps
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
@@ -249,15 +248,16 @@ class NnrefNode(ConfiguredNode):
         """Return why a /joint_states step k does not continue the plant's sequence, or None.
 
         Decided from the accepted sequence alone (a foreign stamp never moves it): the first
-        step heard opens it; the same step again (a re-published step) and steps up to
-        ``MAX_STEP_GAP`` ahead of the newest continue it. Going back is a restarted plant only
+        step heard opens it; the same step again (a re-published step) and the next one
+        continue it. Going back is a restarted plant only
         at step 0 (a plant always starts there) after ``RESTART_SILENCE`` s without an
         accepted sample (a process restart takes longer); any other backward step is
         'backward'. A step farther ahead is 'future' until ``CONFIRM_STEPS`` consecutive
-        steps of that new sequence arrived (a plant that ran on during a long outage).
+        steps of that new sequence arrived (steps lost in an outage, a replay after it, a
+        plant that ran on during it): a single foreign stamp ahead never moves it.
         """
         seen = self._sensor_step_seen
-        if seen is None or seen <= k <= seen + MAX_STEP_GAP:
+        if seen is None or seen <= k <= seen + 1:
             self._candidate = None
             return None
         if k < seen:
@@ -279,11 +279,12 @@ class NnrefNode(ConfiguredNode):
     def input_ahead(self, k):
         """Return True if a non-lead input stamped step k is ahead of what the plant can be at.
 
-        The plant publishes step k + 1 only after step k, so no input of the graph can be
-        more than ``input_lead`` steps ahead of the newest accepted /joint_states step.
+        Every input of step k is the plant's sample of step k or an answer to it, so none can
+        be more than ``INPUT_LEAD`` steps ahead of the newest accepted /joint_states step
+        (one: the topics' delivery order; one more in real time). Only a foreign one is.
         """
         seen = self._sensor_step_seen
-        return seen is not None and k > seen + self.input_lead
+        return seen is not None and k > seen + INPUT_LEAD
 
     def reject(self, topic, reason, k):
         """Count a rejected input as '<topic>_rejected_<reason>'; log its first one."""

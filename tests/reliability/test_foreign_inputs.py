@@ -1,0 +1,257 @@
+"""Faults from outside the graph (issue 16, items 1-8): a foreign participant on the domain.
+
+The cell runs as separate `ros2 run` processes (plant, controller, task, compensator); a
+foreign rclpy node in the test process, on the cell's domain, publishes what an outside tester
+would: joint states with swapped or unknown names, NaN, 1e30 rad, stamped 30 steps back or far
+ahead; wrenches in the tool frame, NaN or 1e30 N; a reference stamped 15 steps ahead beside the
+task (the rate-limit bypass); /clock at -100 s and 10^6 s. Each is rejected before it can
+replace the plant's sample (or the compensator's reference) of its step, counted by reason in
+/diagnostics, the second publishers are reported, and the torques are the clean core run's.
+"""
+
+import math
+import signal
+import time
+
+import numpy as np
+from outage import step_of, STEPS
+from processes import node_args
+import pytest
+
+DURATION = 2.0
+N = 400
+CLOCKS = 5
+
+
+class _Foreign:
+    """A foreign node: injects one fault at chosen plant steps, records what the cell does."""
+
+    def __init__(self, context, core):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import WrenchStamped
+        from rclpy.node import Node
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+        from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+        from nnref.nodes.interface.qos import STEP_QOS
+        from nnref.nodes.interface.topics import (
+            CLOCK,
+            JOINT_COMMAND,
+            JOINT_STATES,
+            REFERENCE_TRAJECTORY,
+            WRENCH,
+        )
+
+        self.core = core
+        self.node = Node('foreign', context=context)
+        self.js_pub = self.node.create_publisher(JointState, JOINT_STATES, STEP_QOS)
+        self.wrench_pub = self.node.create_publisher(WrenchStamped, WRENCH, STEP_QOS)
+        self.ref_pub = self.node.create_publisher(MultiDOFJointTrajectory, REFERENCE_TRAJECTORY,
+                                                  STEP_QOS)
+        self.clock_pub = self.node.create_publisher(Clock, CLOCK, 10)
+        deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+        self.tau = {}
+        self.command_sub = self.node.create_subscription(
+            JointState, JOINT_COMMAND, lambda m: self.tau.setdefault(step_of(m), tuple(m.effort)),
+            deep)
+        self.node.create_subscription(JointState, JOINT_STATES, self._on_step, deep)
+        self.status = {}
+        self.seen_levels = {}
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)
+        self.done = set()
+        self.injected = []
+        self.faults = {
+            60: self._swapped_names, 70: self._unknown_names, 80: self._three_joints,
+            90: self._nan_state, 100: self._huge_state, 110: self._old_state,
+            120: self._far_state, 130: self._ahead_state, 140: self._tool_frame_wrench,
+            150: self._nan_wrench, 160: self._huge_wrench, 170: self._rate_bypass}
+        # /clock is best effort, depth 1 at the compensator: the plant's next clock can
+        # overwrite a foreign one before it is taken; each is sent CLOCKS times.
+        self.faults.update({180 + 2 * i: self._negative_clock for i in range(CLOCKS)})
+        self.faults.update({200 + 2 * i: self._far_clock for i in range(CLOCKS)})
+
+    def _on_diagnostics(self, msg):
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            self.status[status.name] = (status.level, status.message, values)
+            if 'second_publisher' in status.message:
+                self.seen_levels[status.name] = status.level
+
+    def counters(self, name):
+        return self.status.get(name, (None, '', {}))[2]
+
+    def matched(self):
+        return (self.ref_pub.get_subscription_count() >= 1
+                and self.js_pub.get_subscription_count() >= 3
+                and self.command_sub.get_publisher_count() >= 1)
+
+    def _on_step(self, msg):
+        if msg.name and msg.name[0] != 'joint1':
+            return  # our own
+        k = step_of(msg)
+        if k in self.done or k not in self.faults:
+            return
+        self.done.add(k)
+        self.faults[k](k)
+        self.injected.append(k)
+
+    # --- joint states (items 1, 3, 4) -----------------------------------------------------
+
+    def _state(self, k, q, qd, names=('joint1', 'joint2'), effort=None):
+        from sensor_msgs.msg import JointState
+
+        msg = JointState(name=list(names), position=[float(v) for v in q],
+                         velocity=[float(v) for v in qd],
+                         effort=[float(v) for v in (effort if effort is not None else ())])
+        msg.header.stamp = STEPS.stamp(k)
+        self.js_pub.publish(msg)
+
+    def _core_state(self, k):
+        return self.core.q[k], self.core.qd[k]
+
+    def _swapped_names(self, k):
+        # The plant's next sample, joints named in reverse order: read by name it is the
+        # plant's own (read by position a 200 N·m command).
+        q, qd = self._core_state(k + 1)
+        self._state(k + 1, q[::-1], qd[::-1], names=('joint2', 'joint1'))
+
+    def _unknown_names(self, k):
+        self._state(k + 1, (0.0, 0.5), (0.0, 0.0), names=('shoulder', 'elbow'))
+
+    def _three_joints(self, k):
+        self._state(k + 1, (0.0, 0.5, 0.1), (0.0, 0.0, 0.0),
+                    names=('joint1', 'joint2', 'joint3'))
+
+    def _nan_state(self, k):
+        self._state(k + 1, (math.nan, 0.5), (0.0, 0.0))
+
+    def _huge_state(self, k):
+        self._state(k + 1, (1e30, 0.5), (0.0, 0.0))
+
+    def _old_state(self, k):
+        self._state(k - 30, *self._core_state(k - 30))
+
+    def _far_state(self, k):
+        self._state(k + 100000, *self._core_state(k))
+
+    def _ahead_state(self, k):
+        self._state(k + 15, *self._core_state(k + 15))
+
+    # --- wrench (item 2) ------------------------------------------------------------------
+
+    def _wrench(self, k, fx, frame='base_link'):
+        from nnref.nodes.interface.messages import wrench_msg
+
+        msg = wrench_msg(STEPS.stamp(k), (fx, 0.0))
+        msg.header.frame_id = frame
+        self.wrench_pub.publish(msg)
+
+    def _tool_frame_wrench(self, k):
+        self._wrench(k + 1, 68.0, frame='tool0')
+
+    def _nan_wrench(self, k):
+        self._wrench(k + 1, math.nan)
+
+    def _huge_wrench(self, k):
+        self._wrench(k + 1, 1e30)
+
+    # --- reference (item 5) and clock (item 7) ---------------------------------------------
+
+    def _rate_bypass(self, k):
+        from nnref.core.signals import ReferencePoint
+        from nnref.nodes.interface.messages import trajectory_msg
+
+        x, y = self.core.reference[k + 15][:2]
+        self.ref_pub.publish(trajectory_msg(STEPS.stamp(k + 15),
+                                            ReferencePoint(float(x), float(y) + 0.14)))
+
+    def _clock(self, sec):
+        from rosgraph_msgs.msg import Clock
+
+        msg = Clock()
+        msg.clock.sec = sec
+        self.clock_pub.publish(msg)
+
+    def _negative_clock(self, k):
+        self._clock(-100)
+
+    def _far_clock(self, k):
+        self._clock(1_000_000)
+
+
+@pytest.mark.timeout(120)
+def test_foreign_sensor_reference_and_clock_messages_are_rejected(procs):
+    """Items 1-8: every foreign message rejected and counted; the torques are the core's."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+
+    from nnref.core.scenarios import scenario
+    from nnref.core.simulation import simulate
+
+    core = simulate(scenario('compensated'), DURATION)
+    context = Context()
+    rclpy.init(context=context, domain_id=procs.domain_id)
+    foreign = _Foreign(context, core)
+    executor = EventsExecutor(context=context)
+    executor.add_node(foreign.node)
+    cell = ('controller', 'trajectory', 'compensator')
+    try:
+        for key in cell:
+            procs.start(key, node_args(key, 'compensated'))
+        deadline = time.monotonic() + 40.0
+        while not foreign.matched():
+            assert time.monotonic() < deadline, procs.log('controller')
+            executor.spin_once(timeout_sec=0.05)
+        procs.start('plant', node_args('plant', 'compensated', '-p', f'duration:={DURATION}',
+                                       '-p', 'lockstep.wait_for_subscribers:=4'))
+        while procs.procs['plant'].poll() is None:
+            executor.spin_once(timeout_sec=0.01)
+            for key in cell:
+                assert procs.procs[key].poll() is None, procs.log(key)
+        deadline = time.monotonic() + 4.0  # the periodic /diagnostics (1 s) after the end
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        assert procs.procs['plant'].returncode == 0, procs.log('plant')
+        for key in cell:
+            assert procs.stop(key, signal.SIGINT) == 0, procs.log(key)
+    finally:
+        executor.shutdown()
+        foreign.node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    for key in procs.procs:
+        assert 'Traceback' not in procs.log(key), procs.log(key)
+    assert sorted(foreign.injected) == sorted(foreign.faults)
+    assert 'finished 400 steps' in procs.log('plant')
+    # Nothing lost, no stall (no step re-published), the clean core run's torques.
+    assert sorted(foreign.tau) == list(range(N))
+    tau = np.array([foreign.tau[k] for k in range(N)])
+    difference = float(np.max(np.abs(tau - core.tau[:N])))
+    plant = foreign.counters('plant')
+    assert 'steps_resent' not in plant, plant
+    controller = foreign.counters('controller')
+    compensator = foreign.counters('compensator')
+    trajectory = foreign.counters('trajectory')
+    print(f'max |tau - core| {difference:.2e} N m; controller {controller}; '
+          f'compensator {compensator}')
+    assert difference <= 1e-9
+    expected_js = {'names': 2, 'non_finite': 1, 'bounds': 1, 'backward': 1, 'future': 2}
+    for name, counters in (('controller', controller), ('compensator', compensator),
+                           ('trajectory', trajectory)):
+        for reason, n in expected_js.items():
+            assert int(counters.get(f'joint_states_rejected_{reason}', 0)) == n, (name, reason)
+        assert 'time_jumps' not in counters, name
+    for counters in (controller, compensator):
+        for reason in ('frame', 'non_finite', 'bounds'):
+            assert int(counters.get(f'wrench_rejected_{reason}', 0)) == 1, reason
+    assert int(controller.get('references_rejected_rate', 0)) == 1
+    assert int(controller.get('references_held', 0)) == 0
+    for reason in ('invalid', 'future'):
+        assert 1 <= int(compensator.get(f'clock_rejected_{reason}', 0)) <= CLOCKS, reason
+    assert 'diverged' not in foreign.status['compensator'][1]
+    # The foreign publishers were reported (items 6, 8): ERROR for the plant's topics.
+    from diagnostic_msgs.msg import DiagnosticStatus
+    for name in ('controller', 'compensator', 'trajectory'):
+        assert foreign.seen_levels.get(name) == DiagnosticStatus.ERROR, name
