@@ -64,7 +64,10 @@ def test_lockstep_replayed_steps_are_skipped_and_learning_waits(node):
     for k in range(40, 60):
         _feed(node, k)
     assert refs.published == list(range(5)), 'answered a step the plant had passed'
-    assert node.counters['late_steps_skipped'] == 20
+    # Steps 40 and 41 are 'future' until a third consecutive step confirms the new
+    # sequence (a single foreign stamp ahead must not move it); 42..59 are late.
+    assert node.counters['joint_states_rejected_future'] == 2
+    assert node.counters['late_steps_skipped'] == 18
     assert node.counters['resyncs'] == 1  # /joint_states jumped from 4 to 40
     # Current again: answered, but no learning for RESYNC_STEPS steps.
     before = node.compensator.network.weights()
@@ -76,7 +79,7 @@ def test_lockstep_replayed_steps_are_skipped_and_learning_waits(node):
     _set_clock(node, 70)
     _feed(node, 70)
     assert node.compensator.network.weights() != before
-    assert node.counters['late_steps_skipped'] == 20
+    assert node.counters['late_steps_skipped'] == 18
 
 
 def test_a_normal_lockstep_run_never_skips(node):

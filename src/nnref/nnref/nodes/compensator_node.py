@@ -255,7 +255,9 @@ class CompensatorNode(NnrefNode):
         """
         if k <= self._skipped:
             return True
-        plant = max(self._newest_sensor, self._clock_step)
+        # The newest joint state shows the plant past step k only when it is two steps on:
+        # one step ahead may be a foreign sample (the first valid sample of a step wins).
+        plant = max(self._newest_sensor - 1, self._clock_step)
         if k >= plant - (0 if self.lockstep else self.STALE_STEPS):
             return False
         self._skipped = k
