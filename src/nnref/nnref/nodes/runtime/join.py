@@ -71,9 +71,11 @@ class StepJoin:
         if k <= self.last_step:
             return  # a late sample of a step already answered
         buffer = self._buffers[name]
-        if self._first and k in buffer:
-            return
-        buffer[k] = value
+        if not (self._first and k in buffer):
+            buffer[k] = value
+        # A second sample of an open step (keep='first': ignored) still retries it: a
+        # re-published step that was never answered (a lost answer of another input at the
+        # real-time handshake) is computed again with what came since.
         self.retry(k)
 
     def retry(self, k, required=None):
