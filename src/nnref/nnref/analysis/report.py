@@ -142,13 +142,16 @@ def format_claims(reports):
     nom, unc, com = m['nominal'], m['uncertain'], m['compensated']
     f_ratio = unc.force_rms_error_last_second / com.force_rms_error_last_second
     y_ratio = unc.y_rms_error_after_0_5 / com.y_rms_error_after_0_5
-    settle_2 = ('never' if com.settling_time_2 is None else f'{com.settling_time_2:.3f} s')
+    settle_5, settle_2 = ('never' if t is None else f'{t:.3f} s'
+                          for t in (com.settling_time_5, com.settling_time_2))
     rows = [
         ('nominal: first contact at about 0.13 s (± 0.03 s)',
          f'{nom.first_contact_time:.3f} s', abs(nom.first_contact_time - 0.13) <= 0.03),
         ('nominal: force within ±1 N of 20 N once settled',
+         'never settled into ±5 %' if nom.settling_time_5 is None else
          f'max error {nom.force_max_error_after_settling:.2f} N after '
-         f'{nom.settling_time_5:.3f} s', nom.force_max_error_after_settling <= 1.0),
+         f'{nom.settling_time_5:.3f} s',
+         nom.settling_time_5 is not None and nom.force_max_error_after_settling <= 1.0),
         ('nominal: RMS y error after 0.5 s ≤ 1 mm', f'{1e3 * nom.y_rms_error_after_0_5:.3f} mm',
          nom.y_rms_error_after_0_5 <= 1e-3),
         ('uncertain: force and y tracking clearly degraded (Figs. 7, 9)',
@@ -164,7 +167,7 @@ def format_claims(reports):
          f'{1e3 * com.y_rms_error_after_0_5:.3f} mm, {y_ratio:.0f}× smaller',
          com.y_rms_error_after_0_5 <= 0.5e-3 and y_ratio >= 5.0),
         ('"the force overshoot is settled down within 0.5 seconds" (Fig. 7), ±5 % band',
-         f'inside ±5 % for good from {com.settling_time_5:.3f} s',
+         f'inside ±5 % for good from {settle_5}',
          com.settling_time_5 is not None and com.settling_time_5 <= 0.5),
         ('the same, ±2 % band', f'inside ±2 % for good from {settle_2}',
          com.settling_time_2 is not None and com.settling_time_2 <= 0.5),
