@@ -11,7 +11,7 @@ CONFIG = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..', 'co
 
 
 def recorder_args(output, *extra, scenario='compensated'):
-    """Return the `ros2 run nnref recorder` command line of ``scenario``'s graph, then ``extra``."""
+    """Return the `ros2 run nnref recorder` command line of ``scenario``'s graph, + ``extra``."""
     run = graph(scenario, record=str(output), start=(), directory=CONFIG).run('recorder')
     return ['ros2', 'run', 'nnref', 'recorder', *run.ros_args(), *extra]
 
