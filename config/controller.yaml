@@ -62,6 +62,8 @@ controller:
         max_lead_steps: 20
         # references farther than this from the measured tool position are rejected [m]
         max_offset: 0.15
+        # real time: consecutive cycles without a new reference that use the last valid one as published before it is held as a stationary point
+        reuse_steps: 2
       stop:
         # protective stop when |F_e| exceeds it [N]
         force_limit: 100.0

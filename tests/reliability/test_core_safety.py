@@ -281,3 +281,28 @@ def test_divergence_guard_freezes_and_falls_back():
             assert comp.guard.healthy(weight_norm(*frozen))  # ... at the last good weights
         if fallback == 'pass_through':
             assert comp.phi == (0.0, 0.0) and out == desired
+
+
+def test_realtime_late_cycles_reuse_the_last_reference_then_hold():
+    """Real time: reuse_steps late cycles reuse the reference as published, then it is held.
+
+    Lockstep never reuses: a missing reference of a step is held at once.
+    """
+    moving = ReferencePoint(0.5, 0.01, vx=0.0, vy=0.12, ax=0.0, ay=-0.3)
+    g = ReferenceGuard(ReferenceGuardConfig(reuse_steps=2, max_missed_steps=5), latest=True)
+    assert g.offer(0, 'base_link', moving, k_now=0) is None
+    assert g.select(0) == moving
+    assert g.select(1) == moving and g.select(2) == moving  # one and two cycles late
+    held = g.select(3)
+    assert (held.x, held.y, held.vy, held.ay) == (0.5, 0.01, 0.0, 0.0)
+    assert g.reused == 2 and g.held == 1 and g.missed == 3 and not g.lost
+    g.select(4)
+    g.select(5)
+    assert g.lost and g.held == 3  # the watchdog counts reused cycles as misses
+    # Once lost, the old reference is never reused: held until a fresh one recovers it.
+    assert g.offer(6, 'base_link', moving, k_now=6) is None
+    assert g.select(6) == moving and not g.lost
+    lockstep = ReferenceGuard(ReferenceGuardConfig(reuse_steps=2))
+    assert lockstep.offer(0, 'base_link', moving, k_now=0, k_done=None) is None
+    assert lockstep.select(0) == moving
+    assert lockstep.select(1).vy == 0.0 and lockstep.reused == 0 and lockstep.held == 1

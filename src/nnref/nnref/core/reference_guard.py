@@ -14,7 +14,12 @@ accepted reference of the same step. Every rejection is counted by reason.
 
 Per control step (``select``): use the accepted reference of the step if there is one; otherwise
 hold the last valid reference as a stationary point (its position, zero velocity and
-acceleration: holding a velocity feed-forward would drift). After ``max_missed_steps``
+acceleration: holding a velocity feed-forward would drift). In real time (``latest``) a
+reference one or two cycles late is not a hold: for up to ``reuse_steps`` consecutive cycles
+without a new reference the last valid one is used again as published, velocity and
+acceleration included, as RSI keeps its last correction (a stationary point for one late
+cycle is a velocity step of the whole reference speed: measured, it kicked the tool above the
+1 m/s stop in the approach). After ``max_missed_steps``
 consecutive steps without a valid reference the guard latches 'reference lost' and keeps
 holding; it recovers after ``recovery_steps`` consecutive fresh references when ``recovery`` is
 'auto', never (until restart) when it is 'latch'.
@@ -52,6 +57,9 @@ class ReferenceGuardConfig:
     max_offset: a reference whose position is farther than this from the measured tool
         position [m] when it is used is rejected ('offset'); it keeps a far reference (a
         wound-up correction, a hostile point) from slamming the tool at the wall.
+    reuse_steps: real time only: consecutive cycles without a new reference in which the last
+        valid reference is used again as published (counted as ``reused``, and as misses of
+        the watchdog) before the stationary hold.
     """
 
     frame_id: str = param('base_link', 'frame every reference must be given in')
@@ -76,6 +84,9 @@ class ReferenceGuardConfig:
     max_offset: float = param(0.15, 'references farther than this from the measured tool '
                               'position are rejected', unit='m', low=0.0, open_low=True,
                               high=1e9)
+    reuse_steps: int = param(2, 'real time: consecutive cycles without a new reference that '
+                             'use the last valid one as published before it is held as a '
+                             'stationary point', low=0, high=100)
 
     def __post_init__(self):
         """Validate the limits."""
@@ -110,6 +121,7 @@ class ReferenceGuard:
         self.latest = latest
         self.rejections = {}
         self.held = 0
+        self.reused = 0
         self.lost_events = 0
         self.reset()
 
@@ -265,5 +277,8 @@ class ReferenceGuard:
                 self.events.append('lost')
         if self.last_valid is None:
             return None
+        if self.latest and not self.lost and 1 <= self.missed <= c.reuse_steps:
+            self.reused += 1
+            return self.last_valid  # a late cycle: the last reference as it was published
         self.held += 1
         return ReferencePoint(x=self.last_valid.x, y=self.last_valid.y)

@@ -263,6 +263,7 @@ class ControllerNode(NnrefNode):
         counters = {f'references_rejected_{reason}': n
                     for reason, n in sup.guard.rejections.items()}
         counters['references_held'] = sup.guard.held
+        counters['references_reused'] = sup.guard.reused
         counters['reference_lost_events'] = sup.guard.lost_events
         counters.update(sup.counters)
         counters['protective_stop'] = int(sup.stop.latched)

@@ -161,20 +161,38 @@ class DaskExecutor(SerialExecutor):
 
         Jobs are submitted in the given order (Dask runs earlier ones first: give the long
         ones first). A job the cluster gives up on (it raised RETRIES + 1 times, or killed
-        the workers it ran on) gets ``on_error('cluster: ' + reason)`` as its result.
+        the workers it ran on) gets ``on_error('cluster: ' + reason)`` as its result. Dask
+        blames every job assigned to a worker that died, also one only queued behind the job
+        that killed it: a KilledWorker job is run once more, alone, after the others, and only
+        a second KilledWorker makes it an error.
         """
-        from distributed import as_completed
+        from distributed import as_completed, KilledWorker, wait
 
         results = {} if results is None else results
         keys = list(jobs)
         futures = self.client.map(function, [jobs[k] for k in keys], key=keys,
                                   retries=RETRIES)
+        suspects = []
         for future in as_completed(futures):
-            if future.status == 'finished':
-                results[future.key] = future.result()
-            else:
-                reason = f'cluster: {_failure(future.exception())}'
-                results[future.key] = on_error(reason) if on_error else None
-            future.release()
-            _count(progress, future.key, results[future.key])
+            if future.status != 'finished' and isinstance(future.exception(), KilledWorker):
+                suspects.append(future.key)
+                future.release()
+                continue
+            self._finish(future, future.key, results, progress, on_error)
+        for key in suspects:  # one at a time: nothing else runs on its worker
+            future = self.client.submit(function, jobs[key], key=f'{key} (alone)',
+                                        retries=RETRIES)
+            wait([future])
+            self._finish(future, key, results, progress, on_error)
         return results
+
+    @staticmethod
+    def _finish(future, key, results, progress, on_error):
+        """Store the result of a finished future, or on_error's for a failed one."""
+        if future.status == 'finished':
+            results[key] = future.result()
+        else:
+            reason = f'cluster: {_failure(future.exception())}'
+            results[key] = on_error(reason) if on_error else None
+        future.release()
+        _count(progress, key, results[key])
