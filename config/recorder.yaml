@@ -27,3 +27,5 @@ recorder:
     flush_period: 1.0
     # subscribe to /joint_states only once each of these recorded topics has a matched publisher
     wait_for_topics: []
+    # log time = the message's leading stamp (the sim time of its step); false: the reception time (wall clock)
+    stamp_log_time: true

@@ -142,3 +142,42 @@ def test_params_file(ros_context, tmp_path):
             process.kill()
     assert code == 0, err
     assert 'recording 8 topics' in err and '(sim time, zstd)' in err
+
+
+def test_a_foreign_clock_before_zero_does_not_stop_the_recording(ros_context, tmp_path):
+    """A /clock at -100 s from another participant: the recorder records on, exits 0.
+
+    (Before: rclpy's time source of a node on sim time raised 'Seconds value must not be
+    negative' and the recorder died with its bag unfinished.)
+    """
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+
+    path = tmp_path / 'clock.mcap'
+    process = _start(path, '-p', 'topics:=[/ft_sensor/wrench,/clock]')  # /clock recorded too
+    node = Node('test_foreign_clock', context=ros_context)
+    try:
+        clock = node.create_publisher(Clock, '/clock', 10)
+        deadline = time.monotonic() + 30.0
+        while clock.get_subscription_count() < 1 or not path.exists():
+            assert process.poll() is None, process.communicate()[1]
+            assert time.monotonic() < deadline, 'the recorder never subscribed to /clock'
+            time.sleep(0.05)
+        time.sleep(0.5)  # the matched subscription also hears the publisher
+        for _ in range(20):
+            msg = Clock()
+            msg.clock.sec = -100
+            clock.publish(msg)
+            time.sleep(0.01)
+    finally:
+        node.destroy_node()
+    _publish(ros_context, process, N_MESSAGES)
+    code, err = _stop(process, signal.SIGINT)
+    assert code == 0 and 'Traceback' not in err, err
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    counts = {summary.channels[c].topic: n
+              for c, n in summary.statistics.channel_message_counts.items()}
+    assert counts == {'/clock': 20, '/ft_sensor/wrench': N_MESSAGES}, counts
+    assert 'before 1970' in err  # logged with the reception time, counted

@@ -26,14 +26,12 @@ def _message_class(type_name):
 
 def _record(ros_context, executor, path, n_steps, **config_overrides):
     from rclpy.node import Node
-    from rclpy.parameter import Parameter
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     from nnref.nodes.recorder_node import RecorderConfig, RecorderNode
 
     config = RecorderConfig(output=str(path), topics=tuple(TOPIC_TYPES), **config_overrides)
-    recorder = RecorderNode(config, context=ros_context, parameter_overrides=[
-        Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+    recorder = RecorderNode(config, context=ros_context)
     source = Node('test_publisher', context=ros_context)
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     publishers = {topic: source.create_publisher(_message_class(type_name), topic, qos)

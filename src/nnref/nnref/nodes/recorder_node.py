@@ -3,9 +3,11 @@
 Subscriptions are raw (exact CDR bytes as received, so strict readers decode every message),
 reliable, volatile, keep_last(queue_depth). The channel of a topic is created at its first
 message, with the QoS profiles its publishers offer as rosbag2 'offered_qos_profiles' metadata.
-In sim-time mode (use_sim_time) the log time of a message is its leading stamp (header.stamp,
-or the clock value of /clock); messages without one, and all messages in wall-time mode, are
-logged with the node clock at reception.
+With ``stamp_log_time`` (default) the log time of a message is its leading stamp
+(header.stamp, or the clock value of /clock): the sim time of its step. Messages without one,
+and all messages with ``stamp_log_time`` false, are logged with the wall-clock reception time.
+The recorder does not run on ROS time (``use_sim_time`` false): rclpy's time source dies on a
+/clock before 0 s, and a foreign one must not stop the recording.
 
 Nothing lost at the start of a lockstep run: the plant takes its first step once every
 /joint_states subscriber it waits for is there. With ``wait_for_topics`` the recorder subscribes
@@ -65,6 +67,8 @@ class RecorderConfig:
                                 'much is lost on SIGKILL', unit='s', low=0.01, high=3600.0)
     wait_for_topics: tuple = param((), f'subscribe to {STEP_CLOCK} only once each of these '
                                    'recorded topics has a matched publisher', item=str)
+    stamp_log_time: bool = param(True, "log time = the message's leading stamp (the sim time "
+                                 'of its step); false: the reception time (wall clock)')
 
     def __post_init__(self):
         """Check the values; raise ValueError with one line naming the problem."""
@@ -103,6 +107,7 @@ class RecorderNode(ConfiguredNode):
 
     NAME = 'recorder'
     OPTIONS = RecorderConfig
+    SIM_TIME = False
 
     def __init__(self, config=None, **node_kwargs):
         """Declare parameters (defaults from ``config``), open the bag and subscribe.
@@ -126,7 +131,7 @@ class RecorderNode(ConfiguredNode):
             _, self.config = self.configure()
         except ConfigurationError as error:
             raise RecorderError(str(error)) from None
-        self.sim_time = bool(self.get_parameter('use_sim_time').value)
+        self.sim_time = self.config.stamp_log_time
         output = os.path.abspath(self.config.output or _default_output())
         if os.path.exists(output) and not self.config.overwrite:
             raise RecorderError(
