@@ -1,0 +1,72 @@
+"""A second compensator on the domain (issue 16 item 6): detected, and it cannot stall the cell.
+
+Two compensators answer every step on /controller/reference_trajectory. The controller takes
+the first valid reference of a step (a different second one is a 'conflict', kept only as a
+fallback; one after the step was computed is 'stale') and reports 'second_publisher' in its
+/diagnostics, which no longer says 'ok'. It is *not* refused: rclpy's Python callbacks carry
+no publisher identity, so the cell follows whichever answers a step first. Even two identical
+compensators drift apart (measured: from step 42 of 400): in lockstep the plant moves on once
+the first answer is in, the slower one is then late for that step, skips it and pauses its
+learning.
+"""
+
+import numpy as np
+from outage import counters, recorded_steps, statuses, TORQUE_LIMIT
+from processes import node_args, recorder_args
+import pytest
+
+from nnref.analysis.reader import read_bag
+
+DURATION = 2.0
+STEPS = 400
+
+
+def _run(procs, tmp_path, second):
+    bag_path = tmp_path / 'two_compensators.mcap'
+    procs.start('recorder', recorder_args(bag_path))
+    for key in ('controller', 'trajectory', 'compensator'):
+        procs.start(key, node_args(key, 'compensated'))
+    procs.start('compensator_b', node_args('compensator', 'compensated', *second))
+    procs.start('plant', node_args('plant', 'compensated', '-p', f'duration:={DURATION}',
+                                   '-p', 'lockstep.wait_for_subscribers:=5'))
+    cell = ('recorder', 'controller', 'trajectory', 'compensator', 'compensator_b')
+    procs.wait_for('plant', 'finished', 120, also_alive=cell)
+    assert procs.wait('plant', 30) == 0
+    for key in cell:
+        assert procs.stop(key) == 0, procs.log(key)
+        assert 'Traceback' not in procs.log(key)
+    bag = read_bag(str(bag_path))
+    assert not bag.truncated
+    assert recorded_steps(bag, '/controller/joint_command') == list(range(STEPS))
+    final = statuses(bag, 'controller')[-1][1]
+    return bag, final
+
+
+@pytest.mark.timeout(200)
+def test_an_identical_second_compensator_is_reported_and_cannot_stall(procs, tmp_path):
+    """Same configuration: reported, every step commanded, torques bounded, learning on."""
+    bag, final = _run(procs, tmp_path, ())
+    assert 'second_publisher' in final.message and final.level >= 1, final.message
+    tau = np.array([m.effort for _, m in bag.messages['/controller/joint_command']])
+    assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= TORQUE_LIMIT)
+    force = np.array([m.wrench.force.x for _, m in bag.messages['/ft_sensor/wrench']])
+    assert force.max() < 100.0  # below the protective stop
+
+
+@pytest.mark.timeout(200)
+def test_a_different_second_compensator_is_reported_and_cannot_stall(procs, tmp_path):
+    """A pass-through second compensator: its late answers rejected, every step commanded.
+
+    Which of the two references of a step comes first is the race of the two processes: the
+    cell is steered by the faster one (there is no publisher identity in rclpy's Python
+    callbacks to refuse the other); the fault says so.
+    """
+    bag, final = _run(procs, tmp_path, ('-p', "mode:='off'"))
+    assert 'second_publisher' in final.message and final.level >= 1, final.message
+    # The slower compensator's answers: after the step was computed ('stale') or beside the
+    # first one ('conflict').
+    rejected = counters(final)
+    assert sum(int(rejected.get(f'references_rejected_{r}', 0))
+               for r in ('stale', 'conflict')) > 0, rejected
+    tau = np.array([m.effort for _, m in bag.messages['/controller/joint_command']])
+    assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= TORQUE_LIMIT)
