@@ -11,7 +11,7 @@ learning.
 """
 
 import numpy as np
-from outage import counters, recorded_steps, statuses, TORQUE_LIMIT
+from outage import counters, recorded_steps, statuses, step_of, TORQUE_LIMIT
 from processes import node_args, recorder_args
 import pytest
 
@@ -70,3 +70,47 @@ def test_a_different_second_compensator_is_reported_and_cannot_stall(procs, tmp_
                for r in ('stale', 'conflict')) > 0, rejected
     tau = np.array([m.effort for _, m in bag.messages['/controller/joint_command']])
     assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= TORQUE_LIMIT)
+
+
+@pytest.mark.timeout(200)
+def test_a_second_plant_mid_run_is_rejected_and_the_run_equals_the_core(procs, tmp_path):
+    """Issue 16 item 8: a second plant starts at t = 1 s of an 8 s run and publishes step 0.
+
+    Its /joint_states go backward from the graph's sequence ('backward', not a restart: the
+    first plant's samples never stopped), its wrenches are for steps already answered; the
+    first plant's run completes and equals the core run; 'second_publisher' (ERROR) is
+    reported.
+    """
+    from nnref.core.scenarios import scenario
+    from nnref.core.simulation import simulate
+
+    duration, steps = 8.0, 1600
+    bag_path = tmp_path / 'two_plants.mcap'
+    procs.start('recorder', recorder_args(bag_path))
+    cell = ('recorder', 'controller', 'trajectory', 'compensator')
+    for key in cell[1:]:
+        procs.start(key, node_args(key, 'compensated'))
+    procs.start('plant', node_args('plant', 'compensated', '-p', f'duration:={duration}',
+                                   '-p', 'lockstep.wait_for_subscribers:=4'))
+    procs.wait_for('plant', 'sim time 1.00 s', 120, also_alive=cell)
+    procs.start('plant_b', node_args('plant', 'compensated', '-p', 'duration:=30.0',
+                                     '-p', 'lockstep.wait_for_subscribers:=1',
+                                     '-p', 'lockstep.resend_timeout:=0.5',
+                                     '-p', 'start_delay:=0.0'))
+    procs.wait_for('plant_b', 'starting:', 60, also_alive=cell + ('plant',))
+    assert 'finished' not in procs.log('plant'), 'the run ended before the second plant began'
+    procs.wait_for('plant', 'finished', 120, also_alive=cell)
+    assert procs.wait('plant', 30) == 0
+    for key in cell + ('plant_b',):
+        assert procs.stop(key) == 0, procs.log(key)
+        assert 'Traceback' not in procs.log(key)
+    bag = read_bag(str(bag_path))
+    assert recorded_steps(bag, '/controller/joint_command') == list(range(steps))
+    final = statuses(bag, 'controller')[-1][1]
+    rejected = counters(final)
+    assert int(rejected.get('joint_states_rejected_backward', 0)) >= 1, rejected
+    core = simulate(scenario('compensated'), duration)
+    tau = {}
+    for _, m in bag.messages['/controller/joint_command']:
+        tau.setdefault(step_of(m), tuple(m.effort))
+    assert np.max(np.abs(np.array([tau[k] for k in range(steps)]) - core.tau)) <= 1e-9
