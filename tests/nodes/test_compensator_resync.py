@@ -30,7 +30,7 @@ def _feed(node, k):
     """Deliver the four inputs of step k, as the graph sends them (joint state first)."""
     stamp = STEPS.stamp(k)
     node._on_joint_state(joint_state_msg(stamp, (0.2, 1.9), (0.0, 0.0), (0.0, 0.0)))
-    node._on_wrench(wrench_msg(stamp, (20.0, 0.0)))
+    node.on_wrench(wrench_msg(stamp, (20.0, 0.0)))
     node._on_desired(trajectory_msg(stamp, RAW))
     node._on_target(target_wrench_msg(stamp, 20.0))
 

@@ -59,7 +59,7 @@ def test_no_target_yet_waits_without_counting_misses(ros_context):
         node.out[JOINT_COMMAND] = publisher()
         stamp = node.steps.stamp(0)
         node._on_joint_state(joint_state_msg(stamp, (0.2, 1.9), (0.0, 0.0), (0.0, 0.0)))
-        node._on_wrench(wrench_msg(stamp, (0.0, 0.0)))
+        node.on_wrench(wrench_msg(stamp, (0.0, 0.0)))
         x, y = TwoLinkArm(node.config.model.rigid_body).forward_kinematics((0.2, 1.9))
         node._on_reference(trajectory_msg(stamp, ReferencePoint(x=float(x), y=float(y))))
         for _ in range(50):  # what each 2 ms check does once the reference timeout is over

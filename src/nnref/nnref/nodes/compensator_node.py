@@ -18,7 +18,6 @@ from nnref.core.schema import check, param, section
 from nnref.nodes.interface.messages import (
     BASE_FRAME,
     correction_msg,
-    force_from_msg,
     measurement_from_msgs,
     reference_from_msg,
     trajectory_msg,
@@ -128,7 +127,7 @@ class CompensatorNode(NnrefNode):
             self.get_logger().info(f'warm start from {options.weights.load_path}')
         self.join_steps(self._compute, jump=self._time_jump,
                         required=None if self.lockstep else (JOINT_STATES, WRENCH))
-        self.subscribe({JOINT_STATES: self._on_joint_state, WRENCH: self._on_wrench,
+        self.subscribe({JOINT_STATES: self._on_joint_state, WRENCH: self.on_wrench,
                         DESIRED_TRAJECTORY: self._on_desired, TARGET_WRENCH: self._on_target})
         self._phi = self._reference = None  # the messages, built at the first step, refilled
         self._newest_sensor = -1  # the newest /joint_states step received
@@ -171,16 +170,6 @@ class CompensatorNode(NnrefNode):
             self.reject(CLOCK, 'future', k)
             return
         self._clock_step = k
-
-    def _on_wrench(self, msg):
-        k = self.step_of(msg.header.stamp)
-        force, reason = force_from_msg(msg)
-        if reason is None and self.input_ahead(k):
-            reason = 'future'
-        if reason is not None:
-            self.reject(WRENCH, reason, k)
-            return
-        self.join.offer(WRENCH, k, force)
 
     def _on_desired(self, msg):
         k = self.step_of(msg.header.stamp)

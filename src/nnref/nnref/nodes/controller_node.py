@@ -13,7 +13,6 @@ from nnref.core.schema import check, param, section
 from nnref.core.supervisor import ControllerSupervisor
 from nnref.core.timing import period_param, ReferenceTiming
 from nnref.nodes.interface.messages import (
-    force_from_msg,
     joint_command_msg,
     reference_from_msg,
 )
@@ -105,7 +104,7 @@ class ControllerNode(NnrefNode):
         # once the sensor data of a step is in, with the latest reference and target.
         self.join_steps(self._compute, jump=self._restart,
                         required=None if self.lockstep else SENSORS)
-        self.subscribe({JOINT_STATES: self._on_joint_state, WRENCH: self._on_wrench,
+        self.subscribe({JOINT_STATES: self._on_joint_state, WRENCH: self.on_wrench,
                         REFERENCE_TRAJECTORY: self._on_reference,
                         TARGET_WRENCH: self._on_target})
         self._command = None  # the message, built at the first step, then refilled
@@ -125,16 +124,6 @@ class ControllerNode(NnrefNode):
         self.join.offer(JOINT_STATES, k, sample)
         if self.lockstep and self._waiting is None and k > self.last_step:
             self._waiting = (k, 0.0, self.wall_now())  # for the rest of step k
-
-    def _on_wrench(self, msg):
-        k = self.step_of(msg.header.stamp)
-        force, reason = force_from_msg(msg)
-        if reason is None and self.input_ahead(k):
-            reason = 'future'
-        if reason is not None:
-            self.reject(WRENCH, reason, k)
-            return
-        self.join.offer(WRENCH, k, force)
 
     def _on_reference(self, msg):
         k = self.step_of(msg.header.stamp)

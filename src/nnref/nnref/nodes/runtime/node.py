@@ -14,7 +14,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from nnref.core.schema import param
-from nnref.nodes.interface.messages import joint_sample_from_msg, MESSAGE_TYPES, StepClock
+from nnref.nodes.interface.messages import (
+    force_from_msg,
+    joint_sample_from_msg,
+    MESSAGE_TYPES,
+    StepClock,
+)
 from nnref.nodes.interface.qos import STEP_QOS
 from nnref.nodes.interface.topics import (
     CLOCK,
@@ -291,6 +296,21 @@ class NnrefNode(ConfiguredNode):
         """
         seen = self._sensor_step_seen
         return seen is not None and k > seen + INPUT_LEAD
+
+    def on_wrench(self, msg):
+        """Offer a /ft_sensor/wrench sample to the join: its (F_x, F_y), or reject it.
+
+        Rejected ('wrench_rejected_<reason>'): not the plant's (``force_from_msg``: 'frame',
+        'non_finite', 'bounds') or ahead of what the plant can be at ('future').
+        """
+        k = self.step_of(msg.header.stamp)
+        force, reason = force_from_msg(msg)
+        if reason is None and self.input_ahead(k):
+            reason = 'future'
+        if reason is not None:
+            self.reject(WRENCH, reason, k)
+            return
+        self.join.offer(WRENCH, k, force)
 
     def reject(self, topic, reason, k):
         """Count a rejected input as '<topic>_rejected_<reason>'; log its first one."""
