@@ -116,10 +116,15 @@ class ControllerSupervisor:
             return (0.0, 0.0)
 
     def _step(self, k, q, qd, force, target):
+        if target is None:
+            # No target was ever seen (a publisher matched late at start-up): nothing can be
+            # computed, so no reference is taken and no miss counted.
+            self.events = []
+            return None
         x, y, j11, j12, j21, j22 = self._kin.kinematics(q[0], q[1])
         reference = self.guard.select(k, tool=(x, y))
         self.events = list(self.guard.events)
-        if reference is None or target is None:
+        if reference is None:
             return None
         self.reference = reference
         velocity = (j11 * qd[0] + j12 * qd[1], j21 * qd[0] + j22 * qd[1])

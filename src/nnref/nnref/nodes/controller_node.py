@@ -92,6 +92,7 @@ class ControllerNode(NnrefNode):
     def __init__(self, **kwargs):
         """Build the sealed controller and its supervisor from parameters."""
         super().__init__(**kwargs)
+        self._timing = ReferenceTiming()  # monitoring only: never changes what is computed
         self.config, options = self.configure()
         self.controller = ImpedanceController(self.config)
         self.supervisor = ControllerSupervisor(self.config, self.controller,
@@ -111,7 +112,6 @@ class ControllerNode(NnrefNode):
         self._waiting = None  # lockstep: (step, waited [s], last check [s]) for its reference
         self._timed_out = False
         self._logged_reasons = set()
-        self._timing = ReferenceTiming()  # monitoring only: never changes what is computed
         if self.lockstep:
             self.wall_timer(0.002, self._check_timeout)
 
@@ -165,10 +165,6 @@ class ControllerNode(NnrefNode):
             target = values[TARGET_WRENCH]
             if self._timed_out and not self.supervisor.ready():
                 return  # nothing valid to hold yet: keep waiting
-            if target is None and self.supervisor.last_target is None:
-                # No target was ever seen (a publisher matched late at start-up): nothing can
-                # be computed, and every check would count a miss of the reference taken.
-                return
         else:
             latest = self.join.latest(TARGET_WRENCH)
             target = latest[1] if latest is not None else None
@@ -237,8 +233,7 @@ class ControllerNode(NnrefNode):
 
     def publish_diagnostics(self):
         """Publish health, faults and counters, with the reference timing measured so far."""
-        if hasattr(self, '_timing'):
-            self.measurements.update(self._timing.measurements())
+        self.measurements.update(self._timing.measurements())
         super().publish_diagnostics()
 
     def shutdown(self):
