@@ -150,21 +150,27 @@ for scenario in "${SCENARIOS[@]}"; do
   labels+=(--label "$scenario")
 done
 echo
-claims=()
-[[ -n "$SCENARIO" ]] || claims=(--claims "$BAGS/claims.md")
 if [[ -n "$SCENARIO" ]]; then
   ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --figures "$BAGS/figures" \
     --markdown "$BAGS/results.md"
 else
   # One table of every scenario; the paper's figures from its three runs, the harsh pair's
-  # own figures in figures/harsh/.
+  # own figures in figures/harsh/ (the pair as the graph spec names it).
   ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --markdown "$BAGS/results.md" \
-    "${claims[@]}"
-  ros2 run nnref analyze "${bags[@]:0:3}" "${labels[@]:0:6}" --figures "$BAGS/figures" \
-    >/dev/null
+    --claims "$BAGS/claims.md"
+  mapfile -t harsh < <(python -m nnref.nodes.graph.spec scenarios --harsh)
+  paper_args=()
+  harsh_args=()
+  for scenario in "${SCENARIOS[@]}"; do
+    if [[ " ${harsh[*]} " == *" $scenario "* ]]; then
+      harsh_args+=("$BAGS/$scenario.mcap" --label "$scenario")
+    else
+      paper_args+=("$BAGS/$scenario.mcap" --label "$scenario")
+    fi
+  done
+  ros2 run nnref analyze "${paper_args[@]}" --figures "$BAGS/figures" >/dev/null
   mkdir -p "$BAGS/figures/harsh"
-  ros2 run nnref analyze "${bags[@]:3}" "${labels[@]:6}" --figures "$BAGS/figures/harsh" \
-    >/dev/null
+  ros2 run nnref analyze "${harsh_args[@]}" --figures "$BAGS/figures/harsh" >/dev/null
 fi
 ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --json >"$BAGS/metrics.json"
 
@@ -175,5 +181,5 @@ echo
 echo "[demo] bags:    ${bags[*]}"
 echo "[demo] figures: $BAGS/figures/"
 echo "[demo] table:   $BAGS/results.md (JSON: $BAGS/metrics.json)"
-((${#claims[@]})) && echo "[demo] claims:  $BAGS/claims.md"
+[[ -n "$SCENARIO" ]] || echo "[demo] claims:  $BAGS/claims.md"
 echo "[demo] logs:    $BAGS/logs/"

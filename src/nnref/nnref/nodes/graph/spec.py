@@ -14,9 +14,10 @@ is derived here from the scenario presets (``core.scenarios``) and the wiring
   (nodes started elsewhere included), the recorder and any extra ones (a probe);
 - the recorder's ``wait_for_topics``: the recorded topics the graph publishes.
 
-Command line (for scripts): ``python -m nnref.nodes.graph.spec scenarios [--cells]`` prints
-scenario names; ``... launch --scenario NAME [options]`` prints, per node to start, its name and
-its arguments, each ended by a NUL byte, a node ended by an empty field.
+Command line (for scripts): ``python -m nnref.nodes.graph.spec scenarios
+[--cells|--demo|--harsh]`` prints scenario names; ``... launch --scenario NAME [options]``
+prints, per node to start, its name and its arguments, each ended by a NUL byte, a node
+ended by an empty field.
 """
 
 import argparse
@@ -223,6 +224,7 @@ def main(argv=None):
     names = sub.add_parser('scenarios', help='print the scenario names, one per line')
     names.add_argument('--cells', action='store_true', help='only those without compensator')
     names.add_argument('--demo', action='store_true', help="only the demo's scenarios")
+    names.add_argument('--harsh', action='store_true', help='only the harsh pair')
     launch = sub.add_parser('launch', help='print the nodes to start and their arguments')
     launch.add_argument('--scenario', required=True)
     launch.add_argument('--timing', default='lockstep', choices=('lockstep', 'realtime'))
@@ -236,7 +238,8 @@ def main(argv=None):
     launch.add_argument('--config', help='directory of the parameter files')
     ns = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if ns.command == 'scenarios':
-        chosen = CELL_NAMES if ns.cells else DEMO_SCENARIOS if ns.demo else SCENARIO_NAMES
+        chosen = (CELL_NAMES if ns.cells else DEMO_SCENARIOS if ns.demo else
+                  HARSH_SCENARIOS if ns.harsh else SCENARIO_NAMES)
         print('\n'.join(chosen))
         return 0
     try:
