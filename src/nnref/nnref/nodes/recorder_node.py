@@ -131,7 +131,6 @@ class RecorderNode(ConfiguredNode):
             _, self.config = self.configure()
         except ConfigurationError as error:
             raise RecorderError(str(error)) from None
-        self.sim_time = self.config.stamp_log_time
         output = os.path.abspath(self.config.output or _default_output())
         if os.path.exists(output) and not self.config.overwrite:
             raise RecorderError(
@@ -170,7 +169,7 @@ class RecorderNode(ConfiguredNode):
                                 f'cannot open output {output}: {error}') from error
         self.get_logger().info(
             f'recording {len(self.config.topics)} topics to {self.path} '
-            f'({"sim" if self.sim_time else "wall"} time, {self.config.compression})')
+            f'({"sim" if self.config.stamp_log_time else "wall"} time, {self.config.compression})')
 
     @property
     def counts(self):
@@ -242,7 +241,7 @@ class RecorderNode(ConfiguredNode):
     def _on_message(self, topic, type_name, stamped, data):
         if self.writer is None or self.writer.finished:
             return
-        log_time = stamp_ns(data) if self.sim_time and stamped else None
+        log_time = stamp_ns(data) if self.config.stamp_log_time and stamped else None
         if log_time is not None and not valid_time_ns(log_time):
             self._bad_stamp(topic, log_time)
             log_time = None
