@@ -29,7 +29,7 @@ from nnref.core.schema import replace_path
 from nnref.core.trajectory import TaskConfig
 
 UNCERTAIN_FRICTION = JointFriction(viscous=(4.0, 2.0), coulomb=(2.0, 1.0), velocity_scale=0.01)
-UNKNOWN_MODEL = NominalModel(kind='diagonal', inertia=(1.0, 0.3))
+DIAGONAL_GUESS = NominalModel(kind='diagonal', inertia=(1.0, 0.3))
 HARSH_FRICTION = JointFriction(viscous=(5.0, 5.0), coulomb=(2.0, 2.0), velocity_scale=0.01)
 HALF_MODEL = NominalModel(kind='rigid_body', inertia_scale=0.5, bias_scale=0.0)
 HARSH_CENTRE = 0.1
@@ -68,7 +68,7 @@ def _cell(name, friction, model, centre=0.0):
 
 PRESETS = {
     'nominal': Scenario('nominal'),
-    'uncertain': _cell('uncertain', UNCERTAIN_FRICTION, UNKNOWN_MODEL),
+    'uncertain': _cell('uncertain', UNCERTAIN_FRICTION, DIAGONAL_GUESS),
     'unknown_model': _cell('unknown_model', HARSH_FRICTION, HALF_MODEL, HARSH_CENTRE),
 }
 PRESETS['compensated'] = replace(PRESETS['uncertain'], name='compensated',
