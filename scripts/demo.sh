@@ -159,18 +159,24 @@ else
   ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --markdown "$BAGS/results.md" \
     --claims "$BAGS/claims.md"
   mapfile -t harsh < <(python -m nnref.nodes.graph.spec scenarios --harsh)
-  paper_args=()
-  harsh_args=()
+  paper_bags=()
+  paper_labels=()
+  harsh_bags=()
+  harsh_labels=()
   for scenario in "${SCENARIOS[@]}"; do
     if [[ " ${harsh[*]} " == *" $scenario "* ]]; then
-      harsh_args+=("$BAGS/$scenario.mcap" --label "$scenario")
+      harsh_bags+=("$BAGS/$scenario.mcap")
+      harsh_labels+=(--label "$scenario")
     else
-      paper_args+=("$BAGS/$scenario.mcap" --label "$scenario")
+      paper_bags+=("$BAGS/$scenario.mcap")
+      paper_labels+=(--label "$scenario")
     fi
   done
-  ros2 run nnref analyze "${paper_args[@]}" --figures "$BAGS/figures" >/dev/null
+  ros2 run nnref analyze "${paper_bags[@]}" "${paper_labels[@]}" --figures "$BAGS/figures" \
+    >/dev/null
   mkdir -p "$BAGS/figures/harsh"
-  ros2 run nnref analyze "${harsh_args[@]}" --figures "$BAGS/figures/harsh" >/dev/null
+  ros2 run nnref analyze "${harsh_bags[@]}" "${harsh_labels[@]}" \
+    --figures "$BAGS/figures/harsh" >/dev/null
 fi
 ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --json >"$BAGS/metrics.json"
 
