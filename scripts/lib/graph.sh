@@ -184,35 +184,48 @@ nnref_check_alive() {
   return 0
 }
 
-# nnref_stop_all [TIMEOUT]: SIGINT every started process (newest first), wait up to TIMEOUT
-# seconds each, SIGKILL what is left. Prints 'name rc' lines; returns 1 if any exit was unclean.
+# nnref_stop_all [TIMEOUT]: SIGINT every started process (newest first) but the recorder, wait up
+# to TIMEOUT seconds each, SIGKILL what is left; then the same for the recorder, so that it
+# records what the others hand over as they exit (each waits for its messages to be
+# acknowledged). Prints 'name rc' lines; returns 1 if any exit was unclean. nnref_stops_last I:
+# true when process I is the recorder.
+nnref_stops_last() {
+  [[ "${NNREF_NAMES[$1]}" == recorder ]]
+}
 nnref_stop_all() {
-  local timeout="${1:-10}" i pid rc status=0 waited
-  for ((i = ${#NNREF_PIDS[@]} - 1; i >= 0; i--)); do
-    pid="${NNREF_PIDS[$i]}"
-    kill -INT "$pid" 2>/dev/null || true
-  done
-  for ((i = ${#NNREF_PIDS[@]} - 1; i >= 0; i--)); do
-    pid="${NNREF_PIDS[$i]}"
-    waited=0
-    while kill -0 "$pid" 2>/dev/null && ((waited < timeout * 10)); do
-      sleep 0.1
-      waited=$((waited + 1))
+  local timeout="${1:-10}" i pid rc status=0 waited last phase
+  for last in 0 1; do
+    for ((i = ${#NNREF_PIDS[@]} - 1; i >= 0; i--)); do
+      phase=0
+      if nnref_stops_last "$i"; then phase=1; fi
+      ((phase == last)) || continue
+      kill -INT "${NNREF_PIDS[$i]}" 2>/dev/null || true
     done
-    if kill -0 "$pid" 2>/dev/null; then
-      kill -USR1 "$pid" 2>/dev/null || true  # the node's Python stacks go to its log
-      sleep 0.5
-      kill -KILL "$pid" 2>/dev/null || true
-      echo "${NNREF_NAMES[$i]} killed"
-      status=1
-    fi
-    rc=0
-    wait "$pid" 2>/dev/null || rc=$?
-    # 130: SIGINT delivered before rclpy installed its handler; still a clean stop.
-    if [[ "$rc" != 0 && "$rc" != 130 ]]; then
-      echo "${NNREF_NAMES[$i]} exit $rc: $(nnref_error_line "${NNREF_LOGS[$i]}") (log: ${NNREF_LOGS[$i]})"
-      status=1
-    fi
+    for ((i = ${#NNREF_PIDS[@]} - 1; i >= 0; i--)); do
+      phase=0
+      if nnref_stops_last "$i"; then phase=1; fi
+      ((phase == last)) || continue
+      pid="${NNREF_PIDS[$i]}"
+      waited=0
+      while kill -0 "$pid" 2>/dev/null && ((waited < timeout * 10)); do
+        sleep 0.1
+        waited=$((waited + 1))
+      done
+      if kill -0 "$pid" 2>/dev/null; then
+        kill -USR1 "$pid" 2>/dev/null || true  # the node's Python stacks go to its log
+        sleep 0.5
+        kill -KILL "$pid" 2>/dev/null || true
+        echo "${NNREF_NAMES[$i]} killed"
+        status=1
+      fi
+      rc=0
+      wait "$pid" 2>/dev/null || rc=$?
+      # 130: SIGINT delivered before rclpy installed its handler; still a clean stop.
+      if [[ "$rc" != 0 && "$rc" != 130 ]]; then
+        echo "${NNREF_NAMES[$i]} exit $rc: $(nnref_error_line "${NNREF_LOGS[$i]}") (log: ${NNREF_LOGS[$i]})"
+        status=1
+      fi
+    done
   done
   NNREF_PIDS=()
   NNREF_NAMES=()

@@ -105,6 +105,7 @@ def run_node(node_class, args=None, description='', until_done=False):
         pass
     finally:
         if node is not None:
+            node.hand_over()  # what it published reaches a lagging recorder before it exits
             node.shutdown()
             status = status or node.exit_status  # e.g. the compensator could not save
             node.destroy_node()

@@ -10,6 +10,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -45,6 +46,7 @@ RESTART_SILENCE = 0.5  # s without an accepted /joint_states before a step 0 is 
 PUBLISHER_CHECK = 1.0  # s between the checks for a second publisher (check_publishers)
 SINGLE_SOURCE = (JOINT_STATES, WRENCH, REFERENCE_TRAJECTORY, TARGET_WRENCH, DESIRED_TRAJECTORY)
 PLANT_TOPICS = {JOINT_STATES, WRENCH, CLOCK}
+HAND_OVER_TIMEOUT = 3.0  # s a node that ends by itself waits for its subscribers (hand_over)
 
 
 def timing_param():
@@ -121,6 +123,14 @@ class ConfiguredNode(Node):
                 self.get_logger().info(f"waiting for a publisher on {', '.join(missing)}")
         timer = self.create_timer(period, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
+    def hand_over(self):
+        """Wait until subscribers have what this node published (run_node calls it at exit).
+
+        Nothing to hand over here; the graph's nodes (``NnrefNode``) wait for their
+        reliable step topics to be acknowledged.
+        """
+        return []
+
     def shutdown(self):
         """Release resources before destruction (subclasses extend)."""
 
@@ -155,6 +165,28 @@ class NnrefNode(ConfiguredNode):
         self.out = {topic: self.create_publisher(MESSAGE_TYPES[topic], topic, STEP_QOS)
                     for topic in self.endpoints.publishes}
         self.wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
+
+    def hand_over(self, timeout=HAND_OVER_TIMEOUT):
+        """Wait until every subscriber has acknowledged what this node published.
+
+        ``run_node`` calls it before the node is destroyed: the samples a reliable writer still
+        holds unacknowledged die with its process, so a subscriber that lags at that moment (a
+        recorder on a loaded machine, when the plant ends after its last step) would lose the
+        run's last steps and the final /diagnostics. Waits at most ``timeout`` wall seconds
+        in all (a SIGKILLed subscriber stays matched until its DDS lease expires); logs the
+        topics not acknowledged in time and returns them.
+        """
+        deadline = time.monotonic() + timeout
+        late = []
+        for topic, publisher in [*self.out.items(), (DIAGNOSTICS, self._diag_pub)]:
+            left = max(0.0, deadline - time.monotonic())
+            if not publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                late.append(topic)
+        if late:
+            self.get_logger().warning(
+                f"not acknowledged by every subscriber within {timeout} s: {', '.join(late)} "
+                '(a subscriber that lags or died may miss the last messages)')
+        return late
 
     def configure(self):
         """Declare the configuration; set up timing, step clock and the diagnostics timer."""
