@@ -29,25 +29,31 @@ services:
   # 'compensated', record='bags/compose.mcap', overwrite=True, directory='config');
   # tests/test_lint.py checks it): in lockstep the plant waits for the four subscribers of
   # /joint_states (controller, trajectory, compensator, recorder), and the recorder subscribes
-  # to it once it hears every other publisher of the graph.
+  # to it once it hears every other publisher of the graph. Every node depends on the
+  # recorder: compose starts it first and stops it last, after the nodes have handed their last
+  # messages over (each waits for them to be acknowledged before it exits).
   plant:
     <<: *nnref
+    depends_on: [recorder]
     command: [ros2, run, nnref, plant, --ros-args, --params-file, config/plant.yaml,
               --params-file, config/scenarios/uncertain.yaml,
               --params-file, config/scenarios/compensated.yaml,
               -p, 'lockstep.wait_for_subscribers:=4', -p, 'start_delay:=1.0']
   controller:
     <<: *nnref
+    depends_on: [recorder]
     command: [ros2, run, nnref, controller, --ros-args, --params-file, config/controller.yaml,
               --params-file, config/scenarios/uncertain.yaml,
               --params-file, config/scenarios/compensated.yaml]
   trajectory:
     <<: *nnref
+    depends_on: [recorder]
     command: [ros2, run, nnref, trajectory, --ros-args, --params-file, config/trajectory.yaml,
               --params-file, config/scenarios/uncertain.yaml,
               --params-file, config/scenarios/compensated.yaml]
   compensator:
     <<: *nnref
+    depends_on: [recorder]
     command: [ros2, run, nnref, compensator, --ros-args, --params-file,
               config/compensator.yaml, --params-file, config/scenarios/uncertain.yaml,
               --params-file, config/scenarios/compensated.yaml]

@@ -88,6 +88,8 @@ def test_compose_runs_each_node_as_a_service():
         assert name in executables
         assert service['build']['dockerfile'] == 'docker/Dockerfile'
         assert service['environment']['ROS_DOMAIN_ID']
+        # The recorder starts first and stops last (what the nodes hand over as they exit).
+        assert name == 'recorder' or service['depends_on'] == ['recorder'], name
 
 
 def test_compose_environment_is_the_one_the_two_host_test_proves():
