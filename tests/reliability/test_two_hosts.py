@@ -198,8 +198,9 @@ def test_link_down_and_up_mid_run(procs, hosts, tmp_path):
 
     While the link is down the lockstep plant advances one step per reference timeout
     (0.5 s, then 0.02 s once 'reference_lost' latched), the controller holding the last
-    reference. When it is back the publishers replay up to 100 old steps to the compensator;
-    it skips what the plant has passed, pauses learning, and compensation resumes without a
+    reference. When it is back the publishers replay up to 100 old steps to the compensator
+    (some of them: the rest reaches it as one step gap); it skips what the plant has passed,
+    pauses learning (a resync), and compensation resumes without a
     force spike or a contact loss; the run completes and the bag holds every step.
     """
     outage = 8.0
@@ -225,7 +226,10 @@ def test_link_down_and_up_mid_run(procs, hosts, tmp_path):
     compensator = last_counters(bag, 'compensator')
     assert int(controller['reference_lost_events']) == 1
     assert int(controller['protective_stop']) == 0
-    assert int(compensator['resyncs']) >= 1 and int(compensator['late_steps_skipped']) >= 1
+    # How much of the backlog reaches host B differs from run to run (1-170 steps skipped as
+    # too late in 6 runs; the rest came as one step gap, 'step_gaps'), so the skipped steps
+    # are reported, not required; the skip itself: tests/nodes/test_compensator_resync.py.
+    assert int(compensator['resyncs']) >= 1
     assert 'inputs back at step' in procs.log('compensator')
     phi_steps = recorded_steps(bag, '/compensator/correction')
     gaps = [(a, b) for a, b in zip(phi_steps, phi_steps[1:]) if b > a + 1]
@@ -240,7 +244,7 @@ def test_link_down_and_up_mid_run(procs, hosts, tmp_path):
     check_resumed(bag, resumed)
     print(f'link down {outage:.0f} s: {controller["references_held"]} steps held, '
           f'{controller.get("references_rejected_stale", 0)} replayed references rejected as '
-          f'stale, compensator skipped {compensator["late_steps_skipped"]} late steps '
+          f'stale, compensator skipped {compensator.get("late_steps_skipped", 0)} late steps '
           f'({compensator["resyncs"]} resyncs), answered again from k = {resumed}; force '
           f'after {min(after):.1f}..{max(after):.1f} N (clean peak {peak:.1f} N)')
 
