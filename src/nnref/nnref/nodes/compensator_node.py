@@ -130,7 +130,6 @@ class CompensatorNode(NnrefNode):
         self.subscribe({JOINT_STATES: self._on_joint_state, WRENCH: self.on_wrench,
                         DESIRED_TRAJECTORY: self._on_desired, TARGET_WRENCH: self._on_target})
         self._phi = self._reference = None  # the messages, built at the first step, refilled
-        self._newest_sensor = -1  # the newest /joint_states step received
         self._skipped = -1  # the newest step skipped as too late
         self._clock_step = -1  # the plant's step by its sim clock (_on_clock)
         self.create_subscription(Clock, CLOCK, self._on_clock, CLOCK_QOS)
@@ -148,9 +147,6 @@ class CompensatorNode(NnrefNode):
             self.get_logger().warning(
                 f'inputs back at step {k} after an outage (last step {self.last_step}): '
                 f'learning paused until {self.RESYNC_STEPS} steps are answered in time')
-        if k < self.last_step:
-            self._newest_sensor, self._skipped = k, -1  # a time jump: the join resets
-        self._newest_sensor = max(self._newest_sensor, k)
         self.join.offer(JOINT_STATES, k, sample)
 
     def _on_clock(self, msg):
@@ -166,7 +162,7 @@ class CompensatorNode(NnrefNode):
             self.reject(CLOCK, 'invalid', None)
             return
         k = self.steps.index(t)
-        if k > max(self._newest_sensor, 0) + self.CLOCK_LEAD:
+        if k > (self.join.newest or 0) + self.CLOCK_LEAD:
             self.reject(CLOCK, 'future', k)
             return
         self._clock_step = k
@@ -201,6 +197,7 @@ class CompensatorNode(NnrefNode):
             self.join.offer(TARGET_WRENCH, k, force)
 
     def _time_jump(self, k, last):
+        self._skipped = -1  # a new run: none of its steps was skipped
         self.set_fault('time_jump', f'sensor time jumped back from step {last} to {k} '
                        '(plant restarted?)', level=WARN)
 
@@ -246,7 +243,7 @@ class CompensatorNode(NnrefNode):
             return True
         # The newest joint state shows the plant past step k only when it is two steps on:
         # one step ahead may be a foreign sample (the first valid sample of a step wins).
-        plant = max(self._newest_sensor - 1, self._clock_step)
+        plant = max(self.join.newest - 1, self._clock_step)
         if k >= plant - (0 if self.lockstep else self.STALE_STEPS):
             return False
         self._skipped = k
