@@ -11,6 +11,9 @@ NNREF_LOGS=()
 # NNREF_LOST then holds 'NAME exit RC: ITS ERROR LINE' for the script's final report.
 NNREF_OPTIONAL=(recorder)
 NNREF_LOST=()
+# Processes nnref_stop_all stops after the others: the recorder records what the nodes hand over
+# as they exit (each waits until its subscribers have acknowledged what it published).
+NNREF_STOPS_LAST=(recorder)
 # nnref_spawn NAME LOG COMMAND...: start COMMAND in the background, output to LOG, and remember
 # it for nnref_stop_all.
 nnref_spawn() {
@@ -184,49 +187,52 @@ nnref_check_alive() {
   return 0
 }
 
-# nnref_stop_all [TIMEOUT]: SIGINT every started process (newest first) but the recorder, wait up
-# to TIMEOUT seconds each, SIGKILL what is left; then the same for the recorder, so that it
-# records what the others hand over as they exit (each waits for its messages to be
-# acknowledged). Prints 'name rc' lines; returns 1 if any exit was unclean. nnref_stops_last I:
-# true when process I is the recorder.
-nnref_stops_last() {
-  [[ "${NNREF_NAMES[$1]}" == recorder ]]
-}
-nnref_stop_all() {
-  local timeout="${1:-10}" i pid rc status=0 waited last phase
-  for last in 0 1; do
-    for ((i = ${#NNREF_PIDS[@]} - 1; i >= 0; i--)); do
-      phase=0
-      if nnref_stops_last "$i"; then phase=1; fi
-      ((phase == last)) || continue
-      kill -INT "${NNREF_PIDS[$i]}" 2>/dev/null || true
-    done
-    for ((i = ${#NNREF_PIDS[@]} - 1; i >= 0; i--)); do
-      phase=0
-      if nnref_stops_last "$i"; then phase=1; fi
-      ((phase == last)) || continue
-      pid="${NNREF_PIDS[$i]}"
-      waited=0
-      while kill -0 "$pid" 2>/dev/null && ((waited < timeout * 10)); do
-        sleep 0.1
-        waited=$((waited + 1))
-      done
-      if kill -0 "$pid" 2>/dev/null; then
-        kill -USR1 "$pid" 2>/dev/null || true  # the node's Python stacks go to its log
-        sleep 0.5
-        kill -KILL "$pid" 2>/dev/null || true
-        echo "${NNREF_NAMES[$i]} killed"
-        status=1
-      fi
-      rc=0
-      wait "$pid" 2>/dev/null || rc=$?
-      # 130: SIGINT delivered before rclpy installed its handler; still a clean stop.
-      if [[ "$rc" != 0 && "$rc" != 130 ]]; then
-        echo "${NNREF_NAMES[$i]} exit $rc: $(nnref_error_line "${NNREF_LOGS[$i]}") (log: ${NNREF_LOGS[$i]})"
-        status=1
-      fi
-    done
+# nnref_stop_batch TIMEOUT INDEX...: SIGINT the started processes INDEX..., wait up to TIMEOUT
+# seconds each, SIGKILL what is left. Prints 'name rc' lines; returns 1 if any exit was unclean.
+nnref_stop_batch() {
+  local timeout="$1" i pid rc status=0 waited
+  shift
+  for i in "$@"; do
+    kill -INT "${NNREF_PIDS[$i]}" 2>/dev/null || true
   done
+  for i in "$@"; do
+    pid="${NNREF_PIDS[$i]}"
+    waited=0
+    while kill -0 "$pid" 2>/dev/null && ((waited < timeout * 10)); do
+      sleep 0.1
+      waited=$((waited + 1))
+    done
+    if kill -0 "$pid" 2>/dev/null; then
+      kill -USR1 "$pid" 2>/dev/null || true  # the node's Python stacks go to its log
+      sleep 0.5
+      kill -KILL "$pid" 2>/dev/null || true
+      echo "${NNREF_NAMES[$i]} killed"
+      status=1
+    fi
+    rc=0
+    wait "$pid" 2>/dev/null || rc=$?
+    # 130: SIGINT delivered before rclpy installed its handler; still a clean stop.
+    if [[ "$rc" != 0 && "$rc" != 130 ]]; then
+      echo "${NNREF_NAMES[$i]} exit $rc: $(nnref_error_line "${NNREF_LOGS[$i]}") (log: ${NNREF_LOGS[$i]})"
+      status=1
+    fi
+  done
+  return "$status"
+}
+
+# nnref_stop_all [TIMEOUT]: nnref_stop_batch every started process (newest first), those of
+# NNREF_STOPS_LAST after the others, and forget them all. Returns 1 if any exit was unclean.
+nnref_stop_all() {
+  local timeout="${1:-10}" i status=0 first=() last=()
+  for ((i = ${#NNREF_PIDS[@]} - 1; i >= 0; i--)); do
+    if [[ " ${NNREF_STOPS_LAST[*]} " == *" ${NNREF_NAMES[$i]} "* ]]; then
+      last+=("$i")
+    else
+      first+=("$i")
+    fi
+  done
+  nnref_stop_batch "$timeout" "${first[@]}" || status=1
+  nnref_stop_batch "$timeout" "${last[@]}" || status=1
   NNREF_PIDS=()
   NNREF_NAMES=()
   NNREF_LOGS=()
