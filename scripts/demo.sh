@@ -143,48 +143,40 @@ if ((${#FAILED_RECORDINGS[@]})); then
   exit 1
 fi
 
-bags=()
-labels=()
-for scenario in "${SCENARIOS[@]}"; do
-  bags+=("$BAGS/$scenario.mcap")
-  labels+=(--label "$scenario")
-done
+# analyze SCENARIO... -- ARG...: `ros2 run nnref analyze` of the scenarios' bags (bags first,
+# then a label per bag: the scenario's name) with the ARGs.
+analyze() {
+  local bags=() labels=()
+  while [[ "$1" != -- ]]; do
+    bags+=("$BAGS/$1.mcap")
+    labels+=(--label "$1")
+    shift
+  done
+  shift
+  ros2 run nnref analyze "${bags[@]}" "${labels[@]}" "$@"
+}
+
 echo
 if [[ -n "$SCENARIO" ]]; then
-  ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --figures "$BAGS/figures" \
-    --markdown "$BAGS/results.md"
+  analyze "${SCENARIOS[@]}" -- --figures "$BAGS/figures" --markdown "$BAGS/results.md"
 else
   # One table of every scenario; the paper's figures from its three runs, the harsh pair's
-  # own figures in figures/harsh/ (the pair as the graph spec names it).
-  ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --markdown "$BAGS/results.md" \
-    --claims "$BAGS/claims.md"
+  # own figures in figures/harsh/ (both as the graph spec names them).
+  analyze "${SCENARIOS[@]}" -- --markdown "$BAGS/results.md" --claims "$BAGS/claims.md"
+  mapfile -t paper < <(python -m nnref.nodes.graph.spec scenarios --paper)
   mapfile -t harsh < <(python -m nnref.nodes.graph.spec scenarios --harsh)
-  paper_bags=()
-  paper_labels=()
-  harsh_bags=()
-  harsh_labels=()
-  for scenario in "${SCENARIOS[@]}"; do
-    if [[ " ${harsh[*]} " == *" $scenario "* ]]; then
-      harsh_bags+=("$BAGS/$scenario.mcap")
-      harsh_labels+=(--label "$scenario")
-    else
-      paper_bags+=("$BAGS/$scenario.mcap")
-      paper_labels+=(--label "$scenario")
-    fi
-  done
-  ros2 run nnref analyze "${paper_bags[@]}" "${paper_labels[@]}" --figures "$BAGS/figures" \
-    >/dev/null
+  analyze "${paper[@]}" -- --figures "$BAGS/figures" >/dev/null
   mkdir -p "$BAGS/figures/harsh"
-  ros2 run nnref analyze "${harsh_bags[@]}" "${harsh_labels[@]}" \
-    --figures "$BAGS/figures/harsh" >/dev/null
+  analyze "${harsh[@]}" -- --figures "$BAGS/figures/harsh" >/dev/null
 fi
-ros2 run nnref analyze "${bags[@]}" "${labels[@]}" --json >"$BAGS/metrics.json"
+analyze "${SCENARIOS[@]}" -- --json >"$BAGS/metrics.json"
 
 if ((PUBLISH)); then
   python "$NNREF_REPO/scripts/lib/publish_results.py" "$BAGS" "$NNREF_REPO"
 fi
 echo
-echo "[demo] bags:    ${bags[*]}"
+bags=("${SCENARIOS[@]/#/$BAGS/}")
+echo "[demo] bags:    ${bags[*]/%/.mcap}"
 echo "[demo] figures: $BAGS/figures/"
 echo "[demo] table:   $BAGS/results.md (JSON: $BAGS/metrics.json)"
 [[ -n "$SCENARIO" ]] || echo "[demo] claims:  $BAGS/claims.md"

@@ -15,7 +15,7 @@ is derived here from the scenario presets (``core.scenarios``) and the wiring
 - the recorder's ``wait_for_topics``: the recorded topics the graph publishes.
 
 Command line (for scripts): ``python -m nnref.nodes.graph.spec scenarios
-[--cells|--demo|--harsh]`` prints scenario names; ``... launch --scenario NAME [options]``
+[--cells|--demo|--paper|--harsh]`` prints scenario names; ``... launch --scenario NAME [options]``
 prints, per node to start, its name and its arguments, each ended by a NUL byte, a node
 ended by an empty field.
 """
@@ -224,6 +224,7 @@ def main(argv=None):
     names = sub.add_parser('scenarios', help='print the scenario names, one per line')
     names.add_argument('--cells', action='store_true', help='only those without compensator')
     names.add_argument('--demo', action='store_true', help="only the demo's scenarios")
+    names.add_argument('--paper', action='store_true', help="only the paper's three runs")
     names.add_argument('--harsh', action='store_true', help='only the harsh pair')
     launch = sub.add_parser('launch', help='print the nodes to start and their arguments')
     launch.add_argument('--scenario', required=True)
@@ -239,7 +240,8 @@ def main(argv=None):
     ns = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if ns.command == 'scenarios':
         chosen = (CELL_NAMES if ns.cells else DEMO_SCENARIOS if ns.demo else
-                  HARSH_SCENARIOS if ns.harsh else SCENARIO_NAMES)
+                  PAPER_SCENARIOS if ns.paper else HARSH_SCENARIOS if ns.harsh else
+                  SCENARIO_NAMES)
         print('\n'.join(chosen))
         return 0
     try:
