@@ -66,7 +66,7 @@ def test_lockstep_replayed_steps_are_skipped_and_learning_waits(node):
     assert refs.published == list(range(5)), 'answered a step the plant had passed'
     # One publisher of /joint_states (here none: the test feeds the node): the jump ahead is
     # the plant's, and the replayed steps are late.
-    assert 'joint_states_rejected_future' not in node.counters
+    assert node.counters['joint_states_rejected_future'] == 0
     assert node.counters['late_steps_skipped'] == 20
     assert node.counters['resyncs'] == 1  # /joint_states jumped from 4 to 40
     # Current again: answered, but no learning for RESYNC_STEPS steps.
@@ -95,6 +95,6 @@ def test_a_normal_lockstep_run_never_skips(node):
         _feed(node, k)
         weights.append(node.compensator.network.weights())
     assert refs.published == list(range(15))
-    assert 'late_steps_skipped' not in node.counters and 'resyncs' not in node.counters
+    assert node.counters['late_steps_skipped'] == 0 and node.counters['resyncs'] == 0
     assert all(a != b for a, b in zip(weights[2:], weights[3:]))  # learned every step
 

@@ -242,7 +242,7 @@ def test_foreign_sensor_reference_and_clock_messages_are_rejected(procs):
                            ('trajectory', trajectory)):
         for reason, n in expected_js.items():
             assert int(counters.get(f'joint_states_rejected_{reason}', 0)) == n, (name, reason)
-        assert 'time_jumps' not in counters, name
+        assert int(counters['time_jumps']) == 0, name
     for counters in (controller, compensator):
         for reason in ('frame', 'non_finite', 'bounds'):
             assert int(counters.get(f'wrench_rejected_{reason}', 0)) == 1, reason

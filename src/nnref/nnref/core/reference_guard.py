@@ -35,6 +35,10 @@ REJECTION_REASONS = ('frame', 'non_finite', 'workspace', 'limits', 'rate', 'offs
                      'out_of_order', 'future', 'conflict', 'malformed')
 RECOVERY_MODES = ('auto', 'latch')
 CANDIDATES_PER_STEP = 4  # references kept for one lockstep step: the first and its fallbacks
+REJECTION_REASONS = ('malformed', 'frame', 'non_finite', 'workspace', 'limits', 'future',
+                     'out_of_order', 'stale', 'conflict', 'rate', 'offset')
+"""Why a reference is rejected: on arrival (``offer``; 'malformed' by the node that cannot
+read the message) or at use (``select``: 'rate', 'offset')."""
 
 
 @dataclass(frozen=True)
@@ -119,7 +123,7 @@ class ReferenceGuard:
         """Start without any valid reference."""
         self.config = config
         self.latest = latest
-        self.rejections = {}
+        self.rejections = {}  # reason -> count, of the reasons that happened
         self.held = 0
         self.reused = 0
         self.lost_events = 0

@@ -104,6 +104,10 @@ class CompensatorNode(NnrefNode):
     NAME = 'compensator'
     CONFIG = CompensatorConfig
     OPTIONS = CompensatorOptions
+    COUNTERS = ('resyncs', 'steps_without_fresh_desired', 'references', 'late_steps_skipped')
+    REJECTS = {CLOCK: ('invalid', 'future'),
+               DESIRED_TRAJECTORY: ('malformed', 'frame', 'non_finite', 'future'),
+               TARGET_WRENCH: ('invalid', 'future')}
 
     STALE_STEPS = 10
     RESYNC_STEPS = 10

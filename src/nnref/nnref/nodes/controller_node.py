@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import time
 
 from nnref.core.controller import ControllerConfig, ImpedanceController
+from nnref.core.reference_guard import REJECTION_REASONS
 from nnref.core.schema import check, param, section
 from nnref.core.supervisor import ControllerSupervisor
 from nnref.core.timing import period_param, ReferenceTiming
@@ -88,6 +89,8 @@ class ControllerNode(NnrefNode):
     NAME = 'controller'
     CONFIG = ControllerConfig
     OPTIONS = ControllerOptions
+    COUNTERS = ('commands',)
+    REJECTS = {TARGET_WRENCH: ('future',)}
 
     def __init__(self, **kwargs):
         """Build the sealed controller and its supervisor from parameters."""
@@ -244,8 +247,8 @@ class ControllerNode(NnrefNode):
     def core_counters(self):
         """Return the supervisor's counters: references rejected, held, lost; torques, stop."""
         sup = self.supervisor
-        counters = {f'references_rejected_{reason}': n
-                    for reason, n in sup.guard.rejections.items()}
+        rejected = {**dict.fromkeys(REJECTION_REASONS, 0), **sup.guard.rejections}
+        counters = {f'references_rejected_{reason}': n for reason, n in rejected.items()}
         counters['references_held'] = sup.guard.held
         counters['references_reused'] = sup.guard.reused
         counters['reference_lost_events'] = sup.guard.lost_events

@@ -62,6 +62,8 @@ class PlantNode(NnrefNode):
     NAME = 'plant'
     CONFIG = PlantConfig
     OPTIONS = PlantOptions
+    COUNTERS = ('steps_published', 'steps_resent', 'commands_ignored', 'commands_rejected',
+                'late_cycles', 'missed_commands', 'missed_commands_on_time')
 
     def __init__(self, **kwargs):
         """Build the plant from parameters."""

@@ -34,6 +34,7 @@ class TrajectoryNode(NnrefNode):
     CONFIG = TaskConfig
     OPTIONS = TrajectoryOptions
     PREFIX = 'task.'
+    COUNTERS = ('points',)
 
     def __init__(self, **kwargs):
         """Build the task from parameters."""

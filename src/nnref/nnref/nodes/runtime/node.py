@@ -47,6 +47,20 @@ PUBLISHER_CHECK = 1.0  # s between the checks for a second publisher (check_publ
 SINGLE_SOURCE = (JOINT_STATES, WRENCH, REFERENCE_TRAJECTORY, TARGET_WRENCH, DESIRED_TRAJECTORY)
 PLANT_TOPICS = {JOINT_STATES, WRENCH, CLOCK}
 HAND_OVER_TIMEOUT = 3.0  # s a node that ends by itself waits for its subscribers (hand_over)
+REJECTIONS = {
+    JOINT_STATES: ('names', 'malformed', 'non_finite', 'bounds', 'backward', 'future'),
+    WRENCH: ('frame', 'non_finite', 'bounds', 'future'),
+}
+"""Why an input of every graph node that reads it can be rejected (``reject``); a node adds
+its own in ``REJECTS``."""
+COUNTERS = ('sensor_timeouts', 'off_grid_stamps', 'step_gaps', 'duplicates_answered',
+            'time_jumps')
+"""The counters every graph node reports; a node adds its own in ``COUNTERS``."""
+
+
+def rejection_key(topic, reason):
+    """Return the /diagnostics counter of inputs on ``topic`` rejected for ``reason``."""
+    return f'{topic.rsplit("/", 1)[-1]}_rejected_{reason}'
 
 
 def timing_param():
@@ -145,12 +159,22 @@ class NnrefNode(ConfiguredNode):
     """
 
     SIM_TIME = False
+    COUNTERS = ()
+    REJECTS = {}
 
     def __init__(self, **kwargs):
-        """Create node ``NAME`` and the publishers of its step topics (``self.out[topic]``)."""
+        """Create node ``NAME`` and the publishers of its step topics (``self.out[topic]``).
+
+        Every counter the node can report exists from the start, at 0 (as ROS diagnostics
+        publish them): ``COUNTERS`` and those of the base class, and a rejection counter per
+        reason of every input it reads (``REJECTIONS``, ``REJECTS``).
+        """
         super().__init__(**kwargs)
         self.endpoints = ENDPOINTS[self.NAME]
-        self.counters = {}
+        self.counters = dict.fromkeys(COUNTERS + self.COUNTERS, 0)
+        for topic in (*self.endpoints.subscribes, *self.REJECTS):
+            for reason in REJECTIONS.get(topic, ()) + self.REJECTS.get(topic, ()):
+                self.counters[rejection_key(topic, reason)] = 0
         self.measurements = {}  # name -> float, published with the counters (3 decimals)
         self.faults = {}
         self.join = None
@@ -346,7 +370,7 @@ class NnrefNode(ConfiguredNode):
 
     def reject(self, topic, reason, k):
         """Count a rejected input as '<topic>_rejected_<reason>'; log its first one."""
-        key = f'{topic.rsplit("/", 1)[-1]}_rejected_{reason}'
+        key = rejection_key(topic, reason)
         self.count(key)
         if self.counters[key] == 1:
             self.get_logger().warning(f'{topic} stamped step {k} rejected ({reason}); '
@@ -428,10 +452,7 @@ class NnrefNode(ConfiguredNode):
         """Return every counter of this node: its own, the join's and ``core_counters()``."""
         counters = dict(self.counters)
         if self.join is not None:
-            for key, n in (('duplicates_answered', self.join.repeats),
-                           ('time_jumps', self.join.jumps)):
-                if n:
-                    counters[key] = n
+            counters.update(duplicates_answered=self.join.repeats, time_jumps=self.join.jumps)
         counters.update(self.core_counters())
         return counters
 
