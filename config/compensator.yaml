@@ -5,7 +5,7 @@ compensator:
   ros__parameters:
     # learn, frozen (no learning) or off (raw trajectory passes)
     mode: 'learn'
-    # who computes phi: network (nnref's law), paper (as printed) or pi (outer loop)
+    # the law that computes phi: network, paper, pi
     method: 'network'
     network:
       # hidden units (paper: 6)
@@ -18,24 +18,6 @@ compensator:
       init_scale: 0.03
       # seed of the initial weights
       seed: 1
-    gains:
-      # M of eq. (10) in y
-      position_mass: 1.0
-      # B of eq. (10) in y (k_d)
-      position_damping: 20.0
-      # K of eq. (10) in y (k_p)
-      position_stiffness: 100.0
-      # m of eq. (10) in x
-      force_mass: 1.0
-      # b of eq. (10) in x
-      force_damping: 100.0
-      # k of eq. (10) in x, free space
-      free_space_stiffness: 2500.0
-    training:
-      # v_f in contact of method 'paper': eq. (19) or eq. (22)
-      contact_signal: 'force_error'
-      # include finite-difference acceleration errors in v (method 'paper')
-      acceleration_terms: true
     learning:
       # tracker step per residual (y, x) [s^2]
       tracker_gains: [0.004, 0.003]
@@ -53,11 +35,6 @@ compensator:
       direction_scale: 0.005
       # learn phi_f in free space too (eq. 21)
       free_space_learning: false
-    outer_loop:
-      # PI gains (k_p, k_i [1/s]) on the y error
-      y_gains: [16.0, 80.0]
-      # PI gains (k_p [m/s/N], k_i [m/s^2/N]) on the force error in contact
-      force_gains: [0.0, 0.2]
     scaling:
       # input scale of y_d [m]
       position: 0.1
@@ -71,6 +48,29 @@ compensator:
       error: 0.005
       # input scale of eps_dot [m/s]
       error_rate: 0.05
+    training:
+      # v_f in contact of method 'paper': eq. (19) or eq. (22)
+      contact_signal: 'force_error'
+      # include finite-difference acceleration errors in v (method 'paper')
+      acceleration_terms: true
+    outer_loop:
+      # PI gains (k_p, k_i [1/s]) on the y error
+      y_gains: [16.0, 80.0]
+      # PI gains (k_p [m/s/N], k_i [m/s^2/N]) on the force error in contact
+      force_gains: [0.0, 0.2]
+    gains:
+      # M of eq. (10) in y
+      position_mass: 1.0
+      # B of eq. (10) in y (k_d)
+      position_damping: 20.0
+      # K of eq. (10) in y (k_p)
+      position_stiffness: 100.0
+      # m of eq. (10) in x
+      force_mass: 1.0
+      # b of eq. (10) in x
+      force_damping: 100.0
+      # k of eq. (10) in x, free space
+      free_space_stiffness: 2500.0
     # contact space when the measured F_x exceeds it [N]
     contact_threshold: 0.5
     # link lengths for the forward kinematics of the measured joints [m]
@@ -82,8 +82,8 @@ compensator:
       max_correction: [0.1, 0.5]
       # largest change of phi_p, phi_f per control step
       max_rate: [0.025, 0.1]
-      # weight norm above which the network has diverged
-      max_weight_norm: 100.0
+      # health measure of the law (a network's weight norm) above which it has diverged
+      max_health: 100.0
       # after divergence: relearn (pass through, then learn again from the initial weights), last_good weights (frozen) or pass_through
       fallback: 'relearn'
       # pass-through time before 'relearn' learns again [s]
@@ -99,9 +99,9 @@ compensator:
     # lockstep: wait for every step; realtime: a wall-clock period
     timing: 'lockstep'
     weights:
-      # warm start: JSON weights to load at start ("" = none)
+      # warm start: JSON law state (a network: its weights) to load at start ("" = none)
       load_path: ''
-      # JSON file to save the weights to at exit ("" = none)
+      # JSON file to save the law state to at exit ("" = none)
       save_path: ''
     # wall time without /joint_states before 'inputs lost' is reported [s]
     sensor_timeout: 2.0

@@ -2,10 +2,12 @@
 # Start only the neural reference compensator, in front of a running cell (scripts/cell.sh):
 # it reads /desired_trajectory and the sensors and publishes /controller/reference_trajectory.
 #
-#   scripts/compensator.sh [--mode learn|frozen|off] [--load WEIGHTS.json]
-#                          [--save WEIGHTS.json] [--realtime]
+#   scripts/compensator.sh [--mode learn|frozen|off] [--method LAW] [--load STATE.json]
+#                          [--save STATE.json] [--realtime]
 #
-# Runs in the foreground until Ctrl-C or SIGTERM (then it saves the weights if --save).
+# LAW: a compensator law (network, paper, pi, ... and installed plug-ins; the node refuses an
+# unknown one). Runs in the foreground until Ctrl-C or SIGTERM (then it saves the law's state
+# if --save).
 set -euo pipefail
 # shellcheck source=scripts/lib/common.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib/common.sh"
@@ -20,8 +22,11 @@ while (($#)); do
       [[ $# -ge 2 ]] || fail '--mode needs learn, frozen or off'
       case "$2" in learn|frozen|off) args+=(-p "mode:=$2") ;; *) fail "unknown mode '$2'" ;; esac
       shift 2 ;;
+    --method)
+      [[ $# -ge 2 && -n "$2" ]] || fail '--method needs a law name'
+      args+=(-p "method:=$2"); shift 2 ;;
     --load)
-      [[ $# -ge 2 && -f "$2" ]] || fail "--load needs an existing weights file"
+      [[ $# -ge 2 && -f "$2" ]] || fail "--load needs an existing state file"
       args+=(-p "weights.load_path:=$(realpath -- "$2")"); shift 2 ;;
     --save)
       [[ $# -ge 2 ]] || fail '--save needs a file name'

@@ -11,13 +11,13 @@ from nnref.core.compensator import (
     ReferenceCompensator,
     rewrite_reference,
     rewrite_velocity,
-    TrainingSignalConfig,
 )
 from nnref.core.envelope import EnvelopeConfig
-from nnref.core.learning import impedance_residuals, Sample
+from nnref.core.laws.base import impedance_residuals, Sample
+from nnref.core.laws.paper import TrainingSignalConfig
+from nnref.core.laws.pi import OuterLoop
 from nnref.core.model import TwoLinkArm, TwoLinkParameters
 from nnref.core.network import NeuralNetwork
-from nnref.core.outer_loop import OuterLoop
 from nnref.core.scenarios import scenario, with_factors
 from nnref.core.signals import Measurement, ReferencePoint
 from nnref.core.simulation import ClosedLoop, simulate
@@ -168,16 +168,16 @@ def test_update_trains_the_previous_forward_pass():
 
 
 def test_weights_save_load_round_trip(tmp_path):
-    """save_weights/load_weights restore the exact weights into a fresh compensator."""
+    """save_state/load_state restore the exact weights into a fresh compensator."""
     trained = ReferenceCompensator()
     for k in range(10):
         trained.step(measurement(0.005 * k, force=(5.0 + k, 0.0)), RAW, F_D)
     path = tmp_path / 'weights.json'
-    trained.save_weights(path)
+    trained.save_state(path)
     fresh = ReferenceCompensator(CompensatorConfig(network=replace(trained.config.network,
                                                                    seed=99)))
     assert fresh.network.weights() != trained.network.weights()
-    fresh.load_weights(path)
+    fresh.load_state(path)
     assert fresh.network.weights() == trained.network.weights()
     data = json.loads(path.read_text(encoding='utf-8'))
     assert data['format'] == 'nnref-weights-1' and data['hidden'] == 6
@@ -216,7 +216,7 @@ def test_load_weights_rejects_bad_files(tmp_path, content):
     else:
         path = _write(tmp_path, 'bad.json', content)
     with pytest.raises(ValueError):
-        comp.load_weights(path)
+        comp.load_state(path)
     assert comp.network.weights() == before
 
 
@@ -240,7 +240,8 @@ def test_compensated_output_bounded_and_finite(method):
 
 def _sample(loop, m, raw, f_d):
     x, y, j11, j12, j21, j22 = loop.plant.arm.kinematics(*m.q)
-    return Sample(raw, x, y, j11 * m.qd[0] + j12 * m.qd[1], j21 * m.qd[0] + j22 * m.qd[1],
+    k = int(round(m.t / loop.scenario.plant.period))
+    return Sample(m.t, k, raw, x, y, j11 * m.qd[0] + j12 * m.qd[1], j21 * m.qd[0] + j22 * m.qd[1],
                   m.force[0], f_d, m.force[0] > loop.scenario.controller.contact_threshold)
 
 
@@ -281,8 +282,8 @@ def test_outer_loop_integrates_with_anti_windup():
     config = CompensatorConfig(method='pi')
     law = OuterLoop(config)
     ki_y, ki_f = config.outer_loop.y_gains[1], config.outer_loop.force_gains[1]
-    free = Sample(RAW, 0.49, RAW.y - 0.001, 0.0, RAW.vy, 0.0, F_D, False)
-    touching = Sample(RAW, 0.50, RAW.y - 0.001, 0.0, RAW.vy, F_D - 2.0, F_D, True)
+    free = Sample(0.0, 0, RAW, 0.49, RAW.y - 0.001, 0.0, RAW.vy, 0.0, F_D, False)
+    touching = Sample(0.005, 1, RAW, 0.50, RAW.y - 0.001, 0.0, RAW.vy, F_D - 2.0, F_D, True)
     law.step(free, learn=True)
     assert law.integrals == (pytest.approx(ki_y * 0.001 * 0.005), 0.0)
     phi = law.step(touching, learn=True)

@@ -5,8 +5,7 @@ import random
 import pytest
 
 from nnref.core import network as network_module
-from nnref.core.envelope import weight_norm
-from nnref.core.network import NetworkConfig, NeuralNetwork
+from nnref.core.network import NetworkConfig, NeuralNetwork, weight_norm
 from nnref.core.scenarios import scenario, with_factors
 from nnref.core.simulation import ClosedLoop
 

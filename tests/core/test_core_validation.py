@@ -4,17 +4,14 @@ from dataclasses import replace
 
 import pytest
 
-from nnref.core.compensator import (
-    CompensatorConfig,
-    InputScaling,
-    LearningConfig,
-    TrainingSignalConfig,
-)
+from nnref.core.compensator import CompensatorConfig
 from nnref.core.controller import ControllerConfig, ImpedanceGains, NominalModel
 from nnref.core.friction import JointFriction
+from nnref.core.laws.network import InputScaling, LearningConfig
+from nnref.core.laws.paper import TrainingSignalConfig
+from nnref.core.laws.pi import OuterLoopConfig
 from nnref.core.model import TwoLinkParameters
 from nnref.core.network import NetworkConfig
-from nnref.core.outer_loop import OuterLoopConfig
 from nnref.core.plant import PlantConfig, SensorConfig
 from nnref.core.trajectory import TaskConfig
 from nnref.core.wall import Wall

@@ -1,4 +1,7 @@
-"""Weight files: the strict reader and the atomic writer of nnref.core.weights (issue 16)."""
+"""Law-state files: the strict reader and atomic writer (nnref.core.state_files, issue 16).
+
+Exercised with the default law's state, its network's weights (format nnref-weights-1).
+"""
 
 import json
 import os
@@ -6,12 +9,7 @@ import os
 import pytest
 
 from nnref.core.compensator import ReferenceCompensator
-from nnref.core.weights import (
-    MAX_FILE_BYTES,
-    read_weights,
-    WeightsFileError,
-    write_weights,
-)
+from nnref.core.state_files import MAX_FILE_BYTES, read_state, StateFileError, write_state
 
 NETWORK = ReferenceCompensator().network.config  # the compensator's network shape
 N_IN, N_HIDDEN, N_OUT = NETWORK.inputs, NETWORK.hidden, NETWORK.outputs
@@ -19,7 +17,7 @@ N_IN, N_HIDDEN, N_OUT = NETWORK.inputs, NETWORK.hidden, NETWORK.outputs
 
 def _saved(tmp_path):
     path = tmp_path / 'w.json'
-    ReferenceCompensator().save_weights(path)
+    ReferenceCompensator().save_state(path)
     return path, json.loads(path.read_text())
 
 
@@ -55,7 +53,7 @@ def _bad_files(data):
         'missing key': (json.dumps({k: v for k, v in data.items() if k != 'w2'}), 'lacks w2'),
         'other format': (_with(data, format='nnref-weights-0'), "format 'nnref-weights-0'"),
         'not an object': ('[1, 2, 3]', 'expected a JSON object'),
-        'broken JSON': ('{"w1": [', 'cannot read weights'),
+        'broken JSON': ('{"w1": [', 'cannot read the law state'),
         'not UTF-8': (b'{"w1": "\xff"}', 'not UTF-8'),
     }
 
@@ -65,7 +63,7 @@ CASES = sorted(_bad_files({'w1': [[0.5]], 'w2': [[0.5]]}))  # the names only
 
 @pytest.mark.parametrize('case', CASES)
 def test_bad_weight_files_are_refused_with_one_line(tmp_path, case):
-    """Each malformed file raises WeightsFileError with one line; the weights stay as they were."""
+    """Each malformed file raises StateFileError with one line; the weights stay as they were."""
     _, data = _saved(tmp_path)
     content, expected = _bad_files(data)[case]
     bad = tmp_path / 'bad.json'
@@ -75,8 +73,8 @@ def test_bad_weight_files_are_refused_with_one_line(tmp_path, case):
         bad.write_text(content)
     comp = ReferenceCompensator()
     before = comp.network.weights()
-    with pytest.raises(WeightsFileError) as error:
-        comp.load_weights(bad)
+    with pytest.raises(StateFileError) as error:
+        comp.load_state(bad)
     message = str(error.value)
     assert expected in message and str(bad) in message
     assert '\n' not in message
@@ -91,15 +89,15 @@ def test_devices_fifos_directories_and_big_files_are_not_read(tmp_path):
     fifo = tmp_path / 'fifo'
     os.mkfifo(fifo)
     for path in ('/dev/zero', '/dev/urandom', fifo, tmp_path):
-        with pytest.raises(WeightsFileError, match='not a regular file'):
-            read_weights(path, NETWORK)
+        with pytest.raises(StateFileError, match='not a regular file'):
+            read_state(path)
     big = tmp_path / 'big.json'
     with open(big, 'wb') as f:
         f.truncate(MAX_FILE_BYTES + 1)  # sparse: no data written
-    with pytest.raises(WeightsFileError, match=f'{MAX_FILE_BYTES + 1} bytes, more than'):
-        read_weights(big, NETWORK)
-    with pytest.raises(WeightsFileError, match='No such file'):
-        read_weights(tmp_path / 'missing.json', NETWORK)
+    with pytest.raises(StateFileError, match=f'{MAX_FILE_BYTES + 1} bytes, more than'):
+        read_state(big)
+    with pytest.raises(StateFileError, match='No such file'):
+        read_state(tmp_path / 'missing.json')
 
 
 def test_weights_above_the_norm_bound_are_refused_before_use(tmp_path):
@@ -108,8 +106,8 @@ def test_weights_above_the_norm_bound_are_refused_before_use(tmp_path):
     path.write_text(_with(data, w1=[[1e300] * len(row) for row in data['w1']]))
     comp = ReferenceCompensator()
     before = comp.network.weights()
-    with pytest.raises(ValueError, match='exceed the weight-norm bound'):
-        comp.load_weights(path)
+    with pytest.raises(ValueError, match='exceeds the health bound'):
+        comp.load_state(path)
     assert comp.network.weights() == before
 
 
@@ -118,7 +116,9 @@ def test_integers_are_numbers(tmp_path):
     path, data = _saved(tmp_path)
     w1 = [[0] + row[1:] for row in data['w1']]
     path.write_text(_with(data, w1=w1))
-    read_w1, _ = read_weights(path, NETWORK)
+    comp = ReferenceCompensator()
+    comp.load_state(path)
+    read_w1 = comp.network.weights()[0]
     assert read_w1[0][0] == 0.0 and type(read_w1[0][0]) is float
 
 
@@ -129,9 +129,10 @@ def test_atomic_save_replaces_and_keeps_the_mode(tmp_path):
     trained = ReferenceCompensator(ReferenceCompensator().config)
     weights = ([[0.25] * (N_IN + 1)] * N_HIDDEN, [[-0.5] * (N_HIDDEN + 1)] * N_OUT)
     trained.network.set_weights(*weights)
-    trained.save_weights(path)
+    trained.save_state(path)
     assert os.stat(path).st_mode & 0o777 == 0o640
-    assert read_weights(path, NETWORK) == weights
+    saved = read_state(path)
+    assert (saved['w1'], saved['w2']) == tuple(map(list, weights))
     assert sorted(p.name for p in tmp_path.iterdir()) == ['w.json']
 
 
@@ -139,18 +140,18 @@ def test_save_on_a_full_disk_raises_and_keeps_the_previous_file(small_disk):
     """ENOSPC: OSError raised, the existing weights file unchanged, no temporary file left."""
     disk = small_disk(64)
     target = disk / 'w.json'
-    ReferenceCompensator().save_weights(target)
+    ReferenceCompensator().save_state(target)
     before = target.read_bytes()
     small_disk.fill(disk)
     comp = ReferenceCompensator()
     comp.network.set_weights([[0.125] * (N_IN + 1)] * N_HIDDEN, [[0.0] * (N_HIDDEN + 1)] * N_OUT)
     with pytest.raises(OSError) as error:
-        comp.save_weights(target)
+        comp.save_state(target)
     assert error.value.errno == 28  # ENOSPC
     assert target.read_bytes() == before
     assert sorted(p.name for p in disk.iterdir()) == ['filler', 'w.json']
     new = disk / 'new.json'
     with pytest.raises(OSError):
-        write_weights(new, NETWORK, *comp.network.weights())
+        write_state(new, comp.network.state())
     assert not new.exists()  # no 0-byte file
 

@@ -25,7 +25,7 @@ def test_save_then_warm_start_continues_from_the_saved_weights(tmp_path):
     cold = run_graph('compensated', 0.5, timeout=60.0).result
 
     loop = ClosedLoop(scenario('compensated'))
-    loop.compensator.load_weights(str(path))
+    loop.compensator.load_state(str(path))
     phi = []
     for _ in range(len(warm.t)):
         loop.step()

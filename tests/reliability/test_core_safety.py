@@ -9,8 +9,8 @@ import numpy as np
 
 from nnref.core.compensator import CompensatorConfig, ReferenceCompensator
 from nnref.core.controller import ControllerConfig, ImpedanceController
-from nnref.core.envelope import EnvelopeConfig, weight_norm
-from nnref.core.network import NetworkConfig
+from nnref.core.envelope import EnvelopeConfig
+from nnref.core.network import NetworkConfig, weight_norm
 from nnref.core.protective_stop import ProtectiveStopConfig
 from nnref.core.reference_guard import ReferenceGuard, ReferenceGuardConfig
 from nnref.core.scenarios import scenario

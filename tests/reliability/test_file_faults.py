@@ -336,7 +336,7 @@ def test_compensator_save_onto_a_full_disk_exits_1_and_keeps_the_old_file(small_
 
     disk = small_disk(64)
     target = disk / 'w.json'
-    ReferenceCompensator().save_weights(target)
+    ReferenceCompensator().save_state(target)
     previous = target.read_bytes()
     small_disk.fill(disk)
     comp = _script([ROOT / 'scripts' / 'compensator.sh', '--save', target])
@@ -355,7 +355,7 @@ def test_compensator_save_onto_a_full_disk_exits_1_and_keeps_the_old_file(small_
     assert comp.returncode == 1, out + err
     assert 'Traceback' not in out + err
     line = _one_error_line(out + err)
-    assert f'cannot save weights to {target}: No space left on device' in line
+    assert f'cannot save the law state to {target}: No space left on device' in line
     assert target.read_bytes() == previous
     assert sorted(p.name for p in disk.iterdir()) == ['filler', 'w.json']
 

@@ -12,15 +12,15 @@ def _measures(**values):
     row = dict.fromkeys(COLUMNS)
     row.update(status='ok', error='', first_contact_s=0.125, first_contact_peak_N=30.0,
                force_rms_last_1s_N=0.1, y_rms_after_0_5s_m=0.0002, divergence_trips=0,
-               contact_losses=0, max_weight_norm=0.3)
+               contact_losses=0, max_health=0.3)
     row.update(values)
     return row
 
 
 UNCOMPENSATED = _measures(force_rms_last_1s_N=0.8, y_rms_after_0_5s_m=0.012,
-                          max_weight_norm=0.0)
+                          max_health=0.0)
 EXACT = _measures(first_contact_peak_N=45.0, force_rms_last_1s_N=0.002,
-                  y_rms_after_0_5s_m=0.0001, max_weight_norm=0.0)
+                  y_rms_after_0_5s_m=0.0001, max_health=0.0)
 
 
 def _judge(targets=Targets(), uncompensated=UNCOMPENSATED, exact=EXACT, **values):
@@ -83,8 +83,8 @@ def test_drift_and_weights_only_on_long_runs():
     assert _judge(**long)[0] == 'pass'
     assert _judge(**{**long, 'force_rms_last_10s_N': 0.121})[1] == ['drift_force']
     assert _judge(**{**long, 'y_rms_last_10s_m': 0.000241})[1] == ['drift_y']
-    assert _judge(**{**long, 'max_weight_norm': 10.5})[1] == ['weights']
-    assert _judge(max_weight_norm=50.0)[0] == 'pass'  # a 5 s run: no drift judged
+    assert _judge(**{**long, 'max_health': 10.5})[1] == ['health']
+    assert _judge(max_health=50.0)[0] == 'pass'  # a 5 s run: no drift judged
 
 
 def test_the_first_contact_peak_needs_a_nominal_run_that_touches():

@@ -5,13 +5,14 @@ The compensator's own protection, before anything reaches the sealed controller:
 - ``CorrectionEnvelope`` clamps |phi| and its change per control step to configured bounds
   (per output [phi_p, phi_f]); clamping is counted. Inside the bounds phi passes unchanged,
   bit for bit.
-- ``DivergenceGuard`` watches the network: non-finite weights or outputs, or a weight norm
-  above ``max_weight_norm``, trip it. Tripped, learning is frozen and the compensator falls
-  back to the last good weights ('last_good'), passes the raw trajectory through
-  ('pass_through', until restart) or passes it through for ``relearn_delay`` and then learns
-  again from the initial weights with its learning gains scaled by ``relearn_scale`` ('relearn',
-  the default; after ``max_relearns`` trips it stays in pass-through). Restoring saturated
-  "last good" weights would keep phi pinned. A correction that keeps hitting the envelope
+- ``DivergenceGuard`` watches the law (``nnref.core.laws.base.Law``): a non-finite output, or
+  a health measure (``Law.health``: the weight norm of a network) that is not finite or above
+  ``max_health``, trips it. Tripped, learning is frozen and the compensator falls back to the
+  law's last good state ('last_good'), passes the raw trajectory through ('pass_through',
+  until restart) or passes it through for ``relearn_delay`` and then learns again from the
+  initial state with its learning gains scaled by ``relearn_scale`` ('relearn', the default;
+  after ``max_relearns`` trips it stays in pass-through). Restoring a saturated "last good"
+  state would keep phi pinned. A correction that keeps hitting the envelope
   (``saturation_limit`` of the last ``saturation_window`` steps) trips the guard too: an
   unstable learning loop saturates long before its weights grow large.
 
@@ -19,9 +20,7 @@ The defaults never bind a normal run (the compensated 20 s run stays below a ten
 """
 
 from dataclasses import dataclass
-from itertools import chain
 import math
-from operator import mul
 
 from nnref.core.schema import check, param
 
@@ -34,7 +33,7 @@ class EnvelopeConfig:
 
     max_correction: (|phi_p| [m], |phi_f| [m in free space, m/s in contact]) bounds.
     max_rate: largest change of (phi_p, phi_f) per control step.
-    max_weight_norm: Frobenius norm of all weights above which the network has diverged.
+    max_health: the law's health measure (``Law.health``) above which it has diverged.
     fallback: what a tripped guard does: 'relearn', 'last_good' weights (frozen) or
         'pass_through' (see the module docstring); relearn_delay [s], max_relearns,
         relearn_scale (the learning gains are multiplied by it at every relearn): of 'relearn'.
@@ -47,8 +46,8 @@ class EnvelopeConfig:
                                   low=0.0, open_low=True, high=1e9)
     max_rate: tuple = param((0.025, 0.1), 'largest change of phi_p, phi_f per control step',
                             low=0.0, open_low=True, high=1e9)
-    max_weight_norm: float = param(100.0, 'weight norm above which the network has diverged',
-                                   low=0.0, open_low=True, high=1e9)
+    max_health: float = param(100.0, "health measure of the law (a network's weight norm) "
+                              'above which it has diverged', low=0.0, open_low=True, high=1e9)
     fallback: str = param('relearn', 'after divergence: relearn (pass through, then learn '
                           'again from the initial weights), last_good weights (frozen) or '
                           'pass_through', choices=FALLBACKS)
@@ -99,36 +98,31 @@ class CorrectionEnvelope:
         return self.previous
 
 
-def weight_norm(w1, w2):
-    """Return the Frobenius norm of all weights (inf/nan when one is not finite)."""
-    return math.sqrt(sum(sum(map(mul, row, row)) for row in chain(w1, w2)))
-
-
 class DivergenceGuard:
-    """Keeps the last good weights and trips on non-finite or exploding weights/outputs."""
+    """Keeps the law's last good state and trips on a non-finite output or bad health."""
 
     def __init__(self, config=EnvelopeConfig()):
-        """Not tripped; no good weights yet (``remember`` takes them)."""
+        """Not tripped; no good state yet (``remember`` takes it)."""
         self.config = config
         self.tripped = False
         self.reason = ''
         self.trip_count = 0
         self.good = None
 
-    def healthy(self, norm):
-        """Return True if a weight norm (``weight_norm``) is finite and within the bound."""
-        return math.isfinite(norm) and norm <= self.config.max_weight_norm
+    def healthy(self, health):
+        """Return True if a health measure (``Law.health``) is finite and within the bound."""
+        return math.isfinite(health) and health <= self.config.max_health
 
-    def remember(self, network):
-        """Take a copy of the network's current weights as the last good ones."""
-        self.good = network.weights()
+    def remember(self, law):
+        """Take the law's current state as the last good one."""
+        self.good = law.state()
 
-    def trip(self, network, reason):
-        """Trip: record the reason; with fallback 'last_good' restore the last good weights."""
+    def trip(self, law, reason):
+        """Trip: record the reason; with fallback 'last_good' restore the last good state."""
         self.tripped, self.reason = True, reason
         self.trip_count += 1
-        if self.config.fallback == 'last_good' and self.good is not None and network is not None:
-            network.set_weights(*self.good)
+        if self.config.fallback == 'last_good' and self.good is not None:
+            law.load_state(self.good)
 
     def rearm(self):
         """Watch again after a 'relearn' pause (the trip count and reason are kept)."""

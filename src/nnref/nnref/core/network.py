@@ -1,18 +1,37 @@
-"""Two-layer feed-forward network trained online by back-propagation (eqs. 23-26)."""
+"""Two-layer feed-forward network trained online by back-propagation (eqs. 23-26).
+
+Its learned state is the weight object of format ``nnref-weights-1``::
+
+    {"format": "nnref-weights-1", "inputs": n, "hidden": h, "outputs": m,
+     "w1": h rows of n + 1 numbers, "w2": m rows of h + 1 numbers}
+
+W1 and W2 as ``NeuralNetwork`` holds them (the last column multiplies the bias input 1):
+``NeuralNetwork.state`` and ``load_state`` (strict: shape, numbers, finite).
+"""
 
 from dataclasses import dataclass
+from itertools import chain
 import math
 from operator import mul
 import random
 
-from nnref.core.envelope import weight_norm
 from nnref.core.kernels import choose
+from nnref.core.laws.base import check_format, numbers
 from nnref.core.schema import check, param
 
 try:
     from nnref.core import _network
 except ImportError:  # a source tree that was never built (colcon build compiles _network.c)
     _network = None
+
+
+WEIGHTS_FORMAT = 'nnref-weights-1'
+WEIGHTS_KEYS = ('format', 'inputs', 'hidden', 'outputs', 'w1', 'w2')
+
+
+def weight_norm(w1, w2):
+    """Return the Frobenius norm of all weights (inf/nan when one is not finite)."""
+    return math.sqrt(sum(sum(map(mul, row, row)) for row in chain(w1, w2)))
 
 
 def bipolar_sigmoid(x):
@@ -133,7 +152,7 @@ class NeuralNetwork:
         self._apply(ev)
 
     def norm(self):
-        """Return the Frobenius norm of all weights (``nnref.core.envelope.weight_norm``)."""
+        """Return the Frobenius norm of all weights (``weight_norm``)."""
         if self.kernel == 'c':
             return _network.norm(self.w1, self.w2)
         return weight_norm(self.w1, self.w2)
@@ -186,6 +205,29 @@ class NeuralNetwork:
     def weights(self):
         """Return a deep copy of (W1, W2)."""
         return [r[:] for r in self.w1], [r[:] for r in self.w2]
+
+    def state(self):
+        """Return the weights as an object of format ``nnref-weights-1`` (module doc)."""
+        c = self.config
+        w1, w2 = self.weights()
+        return {'format': WEIGHTS_FORMAT, 'inputs': c.inputs, 'hidden': c.hidden,
+                'outputs': c.outputs, 'w1': w1, 'w2': w2}
+
+    def load_state(self, state):
+        """Take weights of format ``nnref-weights-1`` of this network's shape.
+
+        Raises ValueError (one line) for anything else; the weights then stay as they were.
+        """
+        check_format(state, WEIGHTS_FORMAT, WEIGHTS_KEYS)
+        c = self.config
+        shape = (c.inputs, c.hidden, c.outputs)
+        found = tuple(state[key] for key in ('inputs', 'hidden', 'outputs'))
+        if any(type(n) is not int for n in found) or found != shape:
+            raise ValueError(f'are for a {"-".join(str(n)[:20] for n in found)} network, '
+                             f'not the {"-".join(map(str, shape))} network of this law')
+        w1 = numbers(state['w1'], (c.hidden, c.inputs + 1), 'w1')
+        w2 = numbers(state['w2'], (c.outputs, c.hidden + 1), 'w2')
+        self.set_weights(w1, w2)
 
     def set_weights(self, w1, w2):
         """Replace the weights (shape-checked) and clear the momentum memory."""

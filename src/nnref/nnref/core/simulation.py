@@ -50,8 +50,9 @@ class RunOutcome:
     envelope; torque_saturations: steps with a saturated torque;
     first_contact: first time the true contact force exceeded the controller's contact
     threshold (None: never); contact_losses: drops of the true contact force back below the
-    threshold after that; max_weight_norm, final_weight_norm: Frobenius norm of the network's
-    weights (largest, sampled every ``NORM_EVERY`` steps, and at the end; 0 without network).
+    threshold after that; max_health, final_health: the law's health measure (``Law.health``:
+    a network's weight norm; largest, sampled every ``HEALTH_EVERY`` steps, and at the end; 0
+    without compensator).
     """
 
     divergence_trips: list = field(default_factory=list)
@@ -66,11 +67,11 @@ class RunOutcome:
     torque_saturations: int = 0
     first_contact: Optional[float] = None
     contact_losses: int = 0
-    max_weight_norm: float = 0.0
-    final_weight_norm: float = 0.0
+    max_health: float = 0.0
+    final_health: float = 0.0
 
 
-NORM_EVERY = 10
+HEALTH_EVERY = 10
 
 
 @dataclass
@@ -194,9 +195,8 @@ def simulate(scenario, duration=5.0, plant_kernel='auto'):
             if loop.compensator.guard.trip_count != trips:
                 trips = loop.compensator.guard.trip_count
                 outcome.divergence_trips.append(m.t)
-            if k % NORM_EVERY == 0:
-                norm = loop.compensator.weight_norm()
-                outcome.max_weight_norm = max(outcome.max_weight_norm, norm)
+            if k % HEALTH_EVERY == 0:
+                outcome.max_health = max(outcome.max_health, loop.compensator.health())
         touching = true_force[0] > threshold
         if touching and outcome.first_contact is None:
             outcome.first_contact = m.t
@@ -224,5 +224,5 @@ def _summarize(loop, outcome):
         outcome.divergence_reason = comp.guard.reason
         outcome.corrections_clamped = comp.envelope.clamped
         outcome.correction_rate_clamped = comp.envelope.rate_clamped
-        outcome.final_weight_norm = comp.weight_norm()
-        outcome.max_weight_norm = max(outcome.max_weight_norm, outcome.final_weight_norm)
+        outcome.final_health = comp.health()
+        outcome.max_health = max(outcome.max_health, outcome.final_health)

@@ -51,8 +51,9 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 class WeightFiles:
     """Warm start and saving of the network weights."""
 
-    load_path: str = param('', 'warm start: JSON weights to load at start ("" = none)')
-    save_path: str = param('', 'JSON file to save the weights to at exit ("" = none)')
+    load_path: str = param('', 'warm start: JSON law state (a network: its weights) to load '
+                           'at start ("" = none)')
+    save_path: str = param('', 'JSON file to save the law state to at exit ("" = none)')
 
     def __post_init__(self):
         """Validate the options."""
@@ -125,7 +126,7 @@ class CompensatorNode(NnrefNode):
                                      'does not exist or is not writable')
         if options.weights.load_path:
             try:
-                self.compensator.load_weights(options.weights.load_path)
+                self.compensator.load_state(options.weights.load_path)
             except ValueError as exc:
                 raise ConfigurationError(str(exc)) from None
             self.get_logger().info(f'warm start from {options.weights.load_path}')
@@ -267,15 +268,16 @@ class CompensatorNode(NnrefNode):
         """Save the weights if a save path is configured; exit status 1 if that fails."""
         if self._save_path:
             try:
-                self.compensator.save_weights(self._save_path)
+                self.compensator.save_state(self._save_path)
             except (OSError, ValueError) as exc:
                 # One line, and a non-zero exit (scripts/compensator.sh --save passes it on);
                 # the save is atomic, so an existing file keeps its previous weights.
                 reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
-                self.get_logger().error(f'cannot save weights to {self._save_path}: {reason}')
+                self.get_logger().error(f'cannot save the law state to {self._save_path}: '
+                                        f'{reason}')
                 self.exit_status = 1
                 return
-            self.get_logger().info(f'weights saved to {self._save_path}')
+            self.get_logger().info(f'law state saved to {self._save_path}')
 
 
 def main(args=None):

@@ -36,7 +36,7 @@ COLUMNS = (
     'divergence_trips', 'first_divergence_s', 'divergence_reason', 'stopped_at_s',
     'stop_reason', 'contact_losses', 'references_held', 'reference_lost_events', 'rejections',
     'corrections_clamped', 'correction_rate_clamped', 'torque_saturations',
-    'max_weight_norm', 'final_weight_norm',
+    'max_health', 'final_health',
 )
 """Every measure of a run, in table order (None where it does not apply)."""
 
@@ -100,7 +100,7 @@ def measure(result, duration):
         corrections_clamped=o.corrections_clamped,
         correction_rate_clamped=o.correction_rate_clamped,
         torque_saturations=o.torque_saturations,
-        max_weight_norm=o.max_weight_norm, final_weight_norm=o.final_weight_norm,
+        max_health=o.max_health, final_health=o.final_health,
     )
     return row
 

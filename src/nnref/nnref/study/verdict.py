@@ -18,7 +18,8 @@ failed one is named in the run's ``failed`` column):
   the run never touches the wall;
 - drift, on runs of at least ``measures.DRIFT_MIN_DURATION_S``: ``drift_force``, ``drift_y``:
   the RMS error of the last 10 s above ``drift_ratio`` times that of seconds 10-20;
-  ``weights``: the network's weight norm above ``weight_norm`` at any time (not bounded).
+  ``health``: the law's health measure (a network's weight norm) above ``health`` at any
+  time (not bounded).
 
 A reference run that failed to run makes the verdict ``error`` (``reference_error``).
 """
@@ -44,9 +45,9 @@ class Targets:
                               "nominal run's", low=0.0, high=1e9)
     drift_ratio: float = param(1.2, 'largest ratio of the RMS error of the last 10 s to that '
                                'of seconds 10-20 (long runs)', low=0.0, high=1e9)
-    weight_norm: float = param(10.0, "largest weight norm of the network (bounded weights; "
-                               "a tenth of the divergence guard's default bound)",
-                               low=0.0, high=1e9)
+    health: float = param(10.0, "largest health measure of the law (a network's weight norm: "
+                          "bounded weights; a tenth of the divergence guard's default bound)",
+                          low=0.0, high=1e9)
 
     def __post_init__(self):
         """Validate the thresholds."""
@@ -102,6 +103,6 @@ def judge(run, uncompensated, exact, targets):
             early, late = run[f'{axis}_rms_10_20s_{unit}'], run[f'{axis}_rms_last_10s_{unit}']
             if _above(late, targets.drift_ratio * early):
                 failed.append(f'drift_{axis}')
-        if _above(run['max_weight_norm'], targets.weight_norm):
-            failed.append('weights')
+        if _above(run['max_health'], targets.health):
+            failed.append('health')
     return ('fail' if failed else 'pass'), failed, force_ratio, y_ratio

@@ -16,7 +16,10 @@ there is no contact. The gains are tuned once (docs/paper_map.md) and used every
 
 from dataclasses import dataclass
 
+from nnref.core.laws.base import check_format, Law, numbers
 from nnref.core.schema import check, param
+
+PI_FORMAT = 'nnref-pi-1'
 
 
 @dataclass(frozen=True)
@@ -37,24 +40,33 @@ class OuterLoopConfig:
         check(self)
 
 
-class OuterLoop:
+class OuterLoop(Law):
     """The PI outer loop with anti-windup (module doc); phi_f always in the velocity."""
 
+    SECTIONS = {'outer_loop': OuterLoopConfig}
     velocity_channel = True
-    network = None
 
     def __init__(self, config, scale=1.0):
         """Start with empty integrals; scale multiplies every gain (a 'relearn' fallback)."""
-        self.config = config
+        super().__init__(config, scale)
         loop = config.outer_loop
         self._gains = tuple(tuple(scale * k for k in pair)
                             for pair in (loop.y_gains, loop.force_gains))
         self.integrals = (0.0, 0.0)
-        self.training_signal = (0.0, 0.0)
 
-    def reset(self, scale=1.0):
-        """Empty the integrals; multiply the gains by ``scale``."""
-        self.__init__(self.config, scale)
+    def health(self):
+        """Return the larger integral relative to its envelope bound (<= 1 with anti-windup)."""
+        return max(abs(i) / bound for i, bound in zip(self.integrals,
+                                                       self.config.envelope.max_correction))
+
+    def state(self):
+        """Return the integrals (format ``nnref-pi-1``)."""
+        return {'format': PI_FORMAT, 'integrals': list(self.integrals)}
+
+    def load_state(self, state):
+        """Take integrals of format ``nnref-pi-1``; ValueError (one line) if bad."""
+        check_format(state, PI_FORMAT, ('format', 'integrals'))
+        self.integrals = tuple(numbers(state['integrals'], (2,), 'integrals'))
 
     def step(self, sample, learn):
         """Integrate the errors of this step if ``learn``; return phi of this step."""

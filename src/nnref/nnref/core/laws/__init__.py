@@ -1,0 +1,1 @@
+"""Compensator laws: the interface (``base``), the registry (``registry``), one module a law."""

@@ -1,0 +1,157 @@
+"""The compensator-law interface: what a law sees, what it returns, what it must provide.
+
+A law is what ``ReferenceCompensator`` asks, once per control step, for the correction
+phi = (phi_p, phi_f) of the sealed controller's reference (eq. 10). Everything around it is
+the compensator's, the same for every law: the forward kinematics of the measured joints, the
+contact decision, the correction envelope, the divergence guard and its fallback, the reference
+rewrite, saving and loading.
+
+A law is a subclass of ``Law``:
+
+- ``__init__(config, scale=1.0)``: ``config`` is the whole ``CompensatorConfig`` (its
+  ``period``, the controller's published ``gains`` and ``contact_threshold``, the envelope,
+  and the law's own sections, declared in ``SECTIONS``); ``scale`` multiplies the law's
+  learning gains (the guard's 'relearn' fallback restarts a law with a smaller scale);
+- ``step(sample, learn) -> (phi_p, phi_f)``: this step's correction; ``learn`` is False while
+  the compensator is frozen, tripped or paused (a law then adapts nothing);
+- ``velocity_channel``: the meaning of phi_f (below);
+- ``health()``: a non-negative number the divergence guard bounds
+  (``EnvelopeConfig.max_health``): not finite or above the bound is divergence;
+- ``state()`` / ``load_state(state)``: what the law learned, as a JSON object with a
+  ``'format'`` key (saved at exit, loaded for a warm start; ``load_state`` validates and raises
+  ValueError with one line, keeping the current state);
+- ``reset(scale)``: start again from the initial state.
+
+The channels. phi_p [m] always shifts the desired y position (``V_p`` of eq. 10:
+K_p (eps + phi_p)). phi_f shifts the x reference: with ``velocity_channel`` True its velocity
+[m/s] in free space and contact alike (B (E_dot + phi_f), the same meaning on both sides of a
+contact switch); with False as eq. (10) prints it: the position [m] in free space
+(K (E + phi_f)) and the velocity [m/s] in contact (B (E_dot + phi_f)).
+
+A new law of nnref is one module in this package plus one line in ``registry.BUILTIN``; a law
+of another package registers through the entry-point group ``nnref.laws`` (README, "Write your
+own law").
+"""
+
+import abc
+import math
+from typing import NamedTuple
+
+
+class Sample(NamedTuple):
+    """What the compensator knows at one control step (SI units, base frame).
+
+    t: time of the step [s]; k: its index (t = k * period); raw: the raw desired
+    ``ReferencePoint``; x, y, vx, vy: measured tool position and velocity; fx: measured
+    contact force along x; f_d: desired force; contact: the controller's contact decision from
+    the same reading (fx > its published contact threshold).
+    """
+
+    t: float
+    k: int
+    raw: object
+    x: float
+    y: float
+    vx: float
+    vy: float
+    fx: float
+    f_d: float
+    contact: bool
+
+
+STATELESS_FORMAT = 'nnref-stateless-1'
+
+
+class Law(abc.ABC):
+    """Base class of the compensator laws (the interface of the module docstring)."""
+
+    SECTIONS = {}
+    """{section name: configuration class} of ``CompensatorConfig`` this law reads."""
+    velocity_channel = True
+    """phi_f is a velocity offset of the x reference everywhere (False: eq. 10's switch)."""
+
+    def __init__(self, config, scale=1.0):
+        """Keep the compensator configuration and the gain scale."""
+        self.config = config
+        self.scale = scale
+        self.training_signal = (0.0, 0.0)  # what the law learned from this step (analysis)
+
+    @abc.abstractmethod
+    def step(self, sample, learn):
+        """Return (phi_p, phi_f) of this step; adapt only if ``learn``."""
+
+    def health(self):
+        """Return the number the divergence guard bounds (0.0: nothing that can diverge)."""
+        return 0.0
+
+    def state(self):
+        """Return what the law learned as a JSON object (dict) with a 'format' key."""
+        return {'format': STATELESS_FORMAT}
+
+    def load_state(self, state):
+        """Take a state returned by ``state``; ValueError (one line) and no change if bad."""
+        check_format(state, STATELESS_FORMAT, ('format',))
+
+    def reset(self, scale=1.0):
+        """Start again from the initial state with the gain scale ``scale``."""
+        self.__init__(self.config, scale)
+
+
+def check_format(state, expected, keys):
+    """Raise ValueError unless ``state`` is a dict of exactly ``keys`` of format ``expected``."""
+    if not isinstance(state, dict):
+        raise ValueError(f'expected a JSON object with the keys {", ".join(keys)}')
+    missing = [key for key in keys if key not in state]
+    unknown = sorted(str(key)[:40] for key in set(state) - set(keys))
+    if missing or unknown:
+        problem = (f'lacks {", ".join(missing)}' if missing else
+                   f'has unknown keys {", ".join(unknown)}')
+        raise ValueError(f'{problem} (format {expected}: {", ".join(keys)})')
+    if state['format'] != expected:
+        raise ValueError(f'format {state["format"]!r:.40}, expected {expected!r}')
+
+
+def numbers(value, shape, where):
+    """Return ``value`` as nested lists of floats of ``shape`` (a tuple of lengths).
+
+    Raises ValueError (one line naming ``where`` and the element) for anything else: a wrong
+    length, a non-number (JSON booleans and strings are not numbers), a non-finite number.
+    """
+    if not shape:
+        # type(), not isinstance(): a JSON boolean is a bool, which is an int subclass.
+        if type(value) not in (int, float):
+            raise ValueError(f'{where} = {value!r:.40} is not a number')
+        if not math.isfinite(value):
+            raise ValueError(f'{where} is not finite')
+        return float(value)
+    length, rest = shape[0], shape[1:]
+    if not isinstance(value, list) or len(value) != length:
+        what = 'rows' if rest else 'numbers'
+        raise ValueError(f"'{where}' must be a list of {length} {what}" if '[' not in where
+                         else f'{where} must be a list of {length} {what}')
+    return [numbers(v, rest, f'{where}[{i}]') for i, v in enumerate(value)]
+
+
+def impedance_residuals(prev, now, gains, period):
+    """Return (r_p, r_f) [m/s^2]: the residuals of eq. (10)'s law over the step prev -> now.
+
+    r_p = eps_dd + (B eps_dot + K eps) / M                 (eq. 18, y)
+    r_f = E_dd + (F_d - F_e + B E_dot) / m                 (eq. 15, x, contact)
+    r_f = E_dd + (F_d + B E_dot + K E) / m                 (eq. 21, x, free space)
+    with the raw reference, the state and force at ``prev`` and the measured acceleration
+    (now - prev) / period; the branch is the one the controller used at ``prev``. With the
+    correction phi applied at ``prev``, r = M D-hat*^-1 Delta F / M - (gain) phi: the part of
+    the controller's acceleration command that the robot did not realize (eqs. 14-18), an
+    estimate of the uncertainty one step late.
+    """
+    g, r = gains, prev.raw
+    ax, ay = (now.vx - prev.vx) / period, (now.vy - prev.vy) / period
+    r_p = (r.ay - ay) + (g.position_damping * (r.vy - prev.vy)
+                         + g.position_stiffness * (r.y - prev.y)) / g.position_mass
+    if prev.contact:
+        r_f = (r.ax - ax) + (prev.f_d - prev.fx + g.force_damping * (r.vx - prev.vx)) / \
+            g.force_mass
+    else:
+        r_f = (r.ax - ax) + (prev.f_d + g.force_damping * (r.vx - prev.vx)
+                             + g.free_space_stiffness * (r.x - prev.x)) / g.force_mass
+    return r_p, r_f
