@@ -5,8 +5,51 @@ compensator:
   ros__parameters:
     # learn, frozen (no learning) or off (raw trajectory passes)
     mode: 'learn'
-    # the law that computes phi: network, paper, pi
-    method: 'network'
+    # the law that computes phi: repetitive, network, paper, pi
+    method: 'repetitive'
+    repetitive:
+      # tracker loop gain per step before the loop's latency is identified
+      initial_kappa: 0.3
+      # tracker leak per step
+      tracker_leak: 0.01
+      # normalized rates of the network map (y, x): the fraction of the needed correction learned per step at its input
+      map_rates: [0.1, 0.1]
+      # factor on the network x rate once the memories learn (two integrators of one residual add up)
+      map_share: 0.2
+      # initial W1 uniform in [-s, s] (random features; W2 starts at zero)
+      feature_scale: 0.5
+      # scale of the direction input tanh(yd_d / s) [m/s]
+      direction_scale: 0.005
+      # eps of the normalized update
+      normalization: 0.001
+      # fraction of the needed correction the memories learn per period (y, x)
+      memory_rates: [0.5, 0.5]
+      # half width of the memories' zero-phase kernel without latency [steps] (times 1 + L with L steps of latency)
+      smoothing: 5
+      # period of the task (0: measured from the raw reference) [s]
+      task_period: 0.0
+      # longest task period learned [s]
+      max_period: 20.0
+      # PRBS amplitudes of the latency identification (y [m], x [m/s])
+      dither: [0.0003, 0.001]
+      # steps after the impact before the dither starts
+      identification_delay: 20
+      # fewest and most steps of dither
+      identification_steps: [200, 1000]
+      # standard errors by which the latency must stand out to end the dither
+      identification_margin: 3.0
+      # free-space steps the x gain fit needs
+      approach_steps: 10
+      # range of the identified x gain G_xx
+      gain_range: [0.3, 8.0]
+      # B G_xx dt / m of the controller's own x loop above which its x command is rescaled from free space (2: unstable)
+      rescue_limit: 1.2
+      # ridge of the first-steps estimate of G_xx (towards 1) [m^2/s^4]
+      rescue_ridge: 100.0
+      # forgetting per step of the wall-slope fit
+      slope_forgetting: 0.001
+      # ridge of the wall-slope fit [m^2/s^2]
+      slope_ridge: 0.05
     network:
       # hidden units (paper: 6)
       hidden: 6
@@ -18,6 +61,19 @@ compensator:
       init_scale: 0.03
       # seed of the initial weights
       seed: 1
+    scaling:
+      # input scale of y_d [m]
+      position: 0.1
+      # input scale of yd_d [m/s]
+      velocity: 0.2
+      # input scale of ydd_d [m/s^2]
+      acceleration: 0.5
+      # input scale of F_d - F_e [N]
+      force: 20.0
+      # input scale of eps [m]
+      error: 0.005
+      # input scale of eps_dot [m/s]
+      error_rate: 0.05
     learning:
       # tracker step per residual (y, x) [s^2]
       tracker_gains: [0.004, 0.003]
@@ -35,19 +91,6 @@ compensator:
       direction_scale: 0.005
       # learn phi_f in free space too (eq. 21)
       free_space_learning: false
-    scaling:
-      # input scale of y_d [m]
-      position: 0.1
-      # input scale of yd_d [m/s]
-      velocity: 0.2
-      # input scale of ydd_d [m/s^2]
-      acceleration: 0.5
-      # input scale of F_d - F_e [N]
-      force: 20.0
-      # input scale of eps [m]
-      error: 0.005
-      # input scale of eps_dot [m/s]
-      error_rate: 0.05
     training:
       # v_f in contact of method 'paper': eq. (19) or eq. (22)
       contact_signal: 'force_error'

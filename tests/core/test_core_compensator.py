@@ -23,6 +23,7 @@ from nnref.core.signals import Measurement, ReferencePoint
 from nnref.core.simulation import ClosedLoop, simulate
 
 PAPER = CompensatorConfig(method='paper')
+NETWORK = CompensatorConfig(method='network')
 
 RAW = ReferencePoint(x=0.505, y=0.03, vx=0.01, vy=0.15, ax=-0.2, ay=-0.3)
 F_D = 20.0
@@ -169,13 +170,13 @@ def test_update_trains_the_previous_forward_pass():
 
 def test_weights_save_load_round_trip(tmp_path):
     """save_state/load_state restore the exact weights into a fresh compensator."""
-    trained = ReferenceCompensator()
+    trained = ReferenceCompensator(NETWORK)
     for k in range(10):
         trained.step(measurement(0.005 * k, force=(5.0 + k, 0.0)), RAW, F_D)
     path = tmp_path / 'weights.json'
     trained.save_state(path)
-    fresh = ReferenceCompensator(CompensatorConfig(network=replace(trained.config.network,
-                                                                   seed=99)))
+    fresh = ReferenceCompensator(replace(NETWORK, network=replace(trained.config.network,
+                                                                  seed=99)))
     assert fresh.network.weights() != trained.network.weights()
     fresh.load_state(path)
     assert fresh.network.weights() == trained.network.weights()
@@ -205,7 +206,7 @@ def _write(tmp_path, name, text):
         'nested', 'dicts', 'nan'])
 def test_load_weights_rejects_bad_files(tmp_path, content):
     """Every malformed weight file raises ValueError and leaves the weights untouched."""
-    comp = ReferenceCompensator()
+    comp = ReferenceCompensator(NETWORK)
     before = comp.network.weights()
     if content is None:
         path = tmp_path / 'missing.json'
@@ -254,8 +255,8 @@ def test_residuals_are_the_applied_correction_times_the_gain():
     step (the wall force of an impact changes within the 5 ms; measured: within 3 % in y and
     0.4 % in x in steady contact, 1 % (median) on the approach).
     """
-    loop = ClosedLoop(with_factors(scenario('nominal'),
-                                   {'compensator': CompensatorConfig(mode='frozen')}))
+    loop = ClosedLoop(with_factors(scenario('nominal'), {
+        'compensator': CompensatorConfig(mode='frozen', method='network')}))
     loop.compensator.law.theta = (0.002, 0.01)
     gains, period = loop.scenario.controller.gains, loop.scenario.plant.period
     previous, rows = None, []
@@ -303,7 +304,8 @@ def test_relearn_fallback_passes_through_then_learns_again():
     With max_relearns = 0 the first trip is final (pass-through until restart).
     """
     wild = with_factors(scenario('compensated'),
-                        {'compensator.learning.tracker_gains': (1.0, 1.0)})
+                        {'compensator.method': 'network',
+                         'compensator.learning.tracker_gains': (1.0, 1.0)})
     delay = wild.compensator.envelope.relearn_delay
     r = simulate(wild, 8.0)
     trip = r.outcome.divergence_trips[0]
@@ -333,7 +335,8 @@ def test_saturated_correction_trips_before_the_cell_is_hurt():
     when the check is off (saturation_limit as large as the window).
     """
     cell = with_factors(scenario('compensated'), {'model_kind': 'identity',
-                                                 'model_inertia_scale': 0.85})
+                                                 'model_inertia_scale': 0.85,
+                                                 'compensator.method': 'network'})
     guarded = simulate(cell, 3.0).outcome
     assert guarded.divergence_trips and guarded.stopped_at is None
     assert guarded.contact_losses == 0

@@ -132,7 +132,8 @@ def test_every_named_factor_applies():
               'y_amplitude': 0.03, 'y_frequency': 0.25, 'y_centre': 0.05,
               'approach_speed': 0.05, 'model_kind': 'identity', 'model_inertia_scale': 0.7,
               'model_bias_scale': 0.0, 'viscous_friction': 1.0, 'coulomb_friction': 1.0,
-              'noise_std': 0.1, 'sensor_bias': 0.2, 'latency': 2, 'seed': 3}
+              'noise_std': 0.1, 'sensor_bias': 0.2, 'latency': 2, 'seed': 3, 'payload': 2.0,
+              'tilt': 10.0}
     assert set(values) == set(FACTORS)
     base = scenario('compensated')
     for name, value in values.items():

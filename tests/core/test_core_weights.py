@@ -8,16 +8,17 @@ import os
 
 import pytest
 
-from nnref.core.compensator import ReferenceCompensator
+from nnref.core.compensator import CompensatorConfig, ReferenceCompensator
 from nnref.core.state_files import MAX_FILE_BYTES, read_state, StateFileError, write_state
 
-NETWORK = ReferenceCompensator().network.config  # the compensator's network shape
+LAW = CompensatorConfig(method='network')  # a law whose state is a network's weights
+NETWORK = ReferenceCompensator(LAW).network.config
 N_IN, N_HIDDEN, N_OUT = NETWORK.inputs, NETWORK.hidden, NETWORK.outputs
 
 
 def _saved(tmp_path):
     path = tmp_path / 'w.json'
-    ReferenceCompensator().save_state(path)
+    ReferenceCompensator(LAW).save_state(path)
     return path, json.loads(path.read_text())
 
 
@@ -71,7 +72,7 @@ def test_bad_weight_files_are_refused_with_one_line(tmp_path, case):
         bad.write_bytes(content)
     else:
         bad.write_text(content)
-    comp = ReferenceCompensator()
+    comp = ReferenceCompensator(LAW)
     before = comp.network.weights()
     with pytest.raises(StateFileError) as error:
         comp.load_state(bad)
@@ -104,7 +105,7 @@ def test_weights_above_the_norm_bound_are_refused_before_use(tmp_path):
     """Finite but absurd magnitudes: refused by the envelope's weight-norm bound, unchanged."""
     path, data = _saved(tmp_path)
     path.write_text(_with(data, w1=[[1e300] * len(row) for row in data['w1']]))
-    comp = ReferenceCompensator()
+    comp = ReferenceCompensator(LAW)
     before = comp.network.weights()
     with pytest.raises(ValueError, match='exceeds the health bound'):
         comp.load_state(path)
@@ -116,7 +117,7 @@ def test_integers_are_numbers(tmp_path):
     path, data = _saved(tmp_path)
     w1 = [[0] + row[1:] for row in data['w1']]
     path.write_text(_with(data, w1=w1))
-    comp = ReferenceCompensator()
+    comp = ReferenceCompensator(LAW)
     comp.load_state(path)
     read_w1 = comp.network.weights()[0]
     assert read_w1[0][0] == 0.0 and type(read_w1[0][0]) is float
@@ -126,7 +127,7 @@ def test_atomic_save_replaces_and_keeps_the_mode(tmp_path):
     """A save writes a complete file under the target's name, keeps its mode, no temp left."""
     path, _ = _saved(tmp_path)
     os.chmod(path, 0o640)
-    trained = ReferenceCompensator(ReferenceCompensator().config)
+    trained = ReferenceCompensator(LAW)
     weights = ([[0.25] * (N_IN + 1)] * N_HIDDEN, [[-0.5] * (N_HIDDEN + 1)] * N_OUT)
     trained.network.set_weights(*weights)
     trained.save_state(path)
@@ -140,10 +141,10 @@ def test_save_on_a_full_disk_raises_and_keeps_the_previous_file(small_disk):
     """ENOSPC: OSError raised, the existing weights file unchanged, no temporary file left."""
     disk = small_disk(64)
     target = disk / 'w.json'
-    ReferenceCompensator().save_state(target)
+    ReferenceCompensator(LAW).save_state(target)
     before = target.read_bytes()
     small_disk.fill(disk)
-    comp = ReferenceCompensator()
+    comp = ReferenceCompensator(LAW)
     comp.network.set_weights([[0.125] * (N_IN + 1)] * N_HIDDEN, [[0.0] * (N_HIDDEN + 1)] * N_OUT)
     with pytest.raises(OSError) as error:
         comp.save_state(target)

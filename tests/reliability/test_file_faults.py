@@ -305,9 +305,9 @@ def test_weights_load_path_refuses_what_is_no_weight_file(tmp_path):
     """weights.load_path:=/dev/zero, a FIFO, booleans: one line, exit 2, nothing blocks."""
     fifo = tmp_path / 'weights.fifo'
     os.mkfifo(fifo)
-    from nnref.core.compensator import ReferenceCompensator
+    from nnref.core.compensator import CompensatorConfig, ReferenceCompensator
 
-    net = ReferenceCompensator().network.config  # the node's default network
+    net = ReferenceCompensator(CompensatorConfig(method='network')).network.config
     booleans = tmp_path / 'booleans.json'
     booleans.write_text(json.dumps({
         'format': 'nnref-weights-1', 'inputs': net.inputs, 'hidden': net.hidden,
@@ -317,7 +317,8 @@ def test_weights_load_path_refuses_what_is_no_weight_file(tmp_path):
                            (fifo, 'not a regular file'),
                            (booleans, 'w1[0][0] = True is not a number')):
         done = subprocess.run(['ros2', 'run', 'nnref', 'compensator', '--ros-args', '-p',
-                               f'weights.load_path:={path}'], stdin=subprocess.DEVNULL,
+                               'method:=network', '-p', f'weights.load_path:={path}'],
+                              stdin=subprocess.DEVNULL,
                               capture_output=True, text=True, timeout=30)
         # The node's start-up INFO line ('lockstep timing ...') comes before the load.
         lines = [line for line in (done.stdout + done.stderr).strip().splitlines()

@@ -21,7 +21,7 @@ from nnref.study.spec import parse_spec
 FAILING = """
 duration: 1.0
 methods:
-  network: {}
+  network: {compensator.method: network}
 conditions:
   - name: unreachable
     description: the robot starts outside its workspace (the plant raises)

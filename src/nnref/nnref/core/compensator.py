@@ -88,7 +88,7 @@ _DOC = """Configuration of the reference compensator.
 CompensatorConfig = make_dataclass('CompensatorConfig', [
     ('mode', str, param('learn', 'learn, frozen (no learning) or off (raw trajectory passes)',
                         choices=MODES)),
-    ('method', str, param('network', 'the law that computes phi: '
+    ('method', str, param('repetitive', 'the law that computes phi: '
                           + ', '.join(METHODS), choices=METHODS)),
     *[(name, config, section(config, _first_line(config)))
       for name, config in sections().items()],

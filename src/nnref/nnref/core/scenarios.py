@@ -19,6 +19,7 @@ once (a y centre moves the robot's start and the task together).
 """
 
 from dataclasses import dataclass, replace
+import math
 from typing import Optional
 
 from nnref.core.compensator import CompensatorConfig
@@ -118,6 +119,18 @@ def _wall_offset(s, value):
     return replace_path(s, 'plant.wall.position', PlantConfig().wall.position + value)
 
 
+def _payload(s, value):
+    # A payload carried by link 2 (spread over it: a heavier second link); the controller's
+    # model does not know it.
+    m1, m2 = PlantConfig().arm.link_masses
+    return replace_path(s, 'plant.arm.link_masses', (m1, m2 + value))
+
+
+def _tilt(s, value):
+    # The arm's plane tilted by ``value`` degrees about x: gravity 9.81 sin(tilt) along -y.
+    return replace_path(s, 'plant.arm.gravity', 9.81 * math.sin(math.radians(value)))
+
+
 def _path(path):
     def apply(s, value):
         return replace_path(s, path, value)
@@ -156,6 +169,8 @@ FACTORS = {
                          _both_joints('plant.friction.coulomb')),
     'noise_std': ('force-sensor noise standard deviation [N]',
                   _path('plant.sensor.force_noise_std')),
+    'payload': ('payload carried by link 2, unknown to the controller [kg]', _payload),
+    'tilt': ("tilt of the arm's plane about x (gravity 9.81 sin(tilt) along -y) [deg]", _tilt),
     'sensor_bias': ('force-sensor bias along x [N]',
                     lambda s, v: replace_path(s, 'plant.sensor.force_bias', (v, 0.0))),
     'latency': ('reference latency [control steps]', _path('latency')),

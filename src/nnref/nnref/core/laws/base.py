@@ -132,26 +132,39 @@ def numbers(value, shape, where):
     return [numbers(v, rest, f'{where}[{i}]') for i, v in enumerate(value)]
 
 
+def impedance_command(sample, gains):
+    """Return (V_p, V_f) [m/s^2]: what eq. (10)'s law commands for the raw reference (phi = 0).
+
+    V_p = ydd_d + (B eps_dot + K eps) / M                  (y)
+    V_f = xdd'_e + (F_d - F_e + B E_dot) / m               (x, contact)
+    V_f = xdd'_e + (F_d + B E_dot + K E) / m               (x, free space)
+    with the sealed controller's published gains and contact decision: the compensator can
+    compute the command of the controller it cannot open.
+    """
+    g, r, s = gains, sample.raw, sample
+    v_p = r.ay + (g.position_damping * (r.vy - s.vy)
+                  + g.position_stiffness * (r.y - s.y)) / g.position_mass
+    if s.contact:
+        v_f = r.ax + (s.f_d - s.fx + g.force_damping * (r.vx - s.vx)) / g.force_mass
+    else:
+        v_f = r.ax + (s.f_d + g.force_damping * (r.vx - s.vx)
+                      + g.free_space_stiffness * (r.x - s.x)) / g.force_mass
+    return v_p, v_f
+
+
 def impedance_residuals(prev, now, gains, period):
     """Return (r_p, r_f) [m/s^2]: the residuals of eq. (10)'s law over the step prev -> now.
+
+    r = V(prev) - (now - prev) / period: the command of ``impedance_command`` at ``prev``
+    minus the measured acceleration:
 
     r_p = eps_dd + (B eps_dot + K eps) / M                 (eq. 18, y)
     r_f = E_dd + (F_d - F_e + B E_dot) / m                 (eq. 15, x, contact)
     r_f = E_dd + (F_d + B E_dot + K E) / m                 (eq. 21, x, free space)
-    with the raw reference, the state and force at ``prev`` and the measured acceleration
-    (now - prev) / period; the branch is the one the controller used at ``prev``. With the
+    with the raw reference and the branch the controller used at ``prev``. With the
     correction phi applied at ``prev``, r = M D-hat*^-1 Delta F / M - (gain) phi: the part of
     the controller's acceleration command that the robot did not realize (eqs. 14-18), an
     estimate of the uncertainty one step late.
     """
-    g, r = gains, prev.raw
-    ax, ay = (now.vx - prev.vx) / period, (now.vy - prev.vy) / period
-    r_p = (r.ay - ay) + (g.position_damping * (r.vy - prev.vy)
-                         + g.position_stiffness * (r.y - prev.y)) / g.position_mass
-    if prev.contact:
-        r_f = (r.ax - ax) + (prev.f_d - prev.fx + g.force_damping * (r.vx - prev.vx)) / \
-            g.force_mass
-    else:
-        r_f = (r.ax - ax) + (prev.f_d + g.force_damping * (r.vx - prev.vx)
-                             + g.free_space_stiffness * (r.x - prev.x)) / g.force_mass
-    return r_p, r_f
+    v_p, v_f = impedance_command(prev, gains)
+    return (v_p - (now.vy - prev.vy) / period, v_f - (now.vx - prev.vx) / period)

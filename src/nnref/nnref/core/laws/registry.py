@@ -24,6 +24,7 @@ from nnref.core.laws.base import Law
 
 ENTRY_POINT_GROUP = 'nnref.laws'
 BUILTIN = {
+    'repetitive': 'nnref.core.laws.repetitive:RepetitiveLaw',
     'network': 'nnref.core.laws.network:NnrefLaw',
     'paper': 'nnref.core.laws.paper:PaperLaw',
     'pi': 'nnref.core.laws.pi:OuterLoop',
