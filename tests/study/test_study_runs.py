@@ -79,25 +79,39 @@ def test_measures_are_the_bag_metrics_of_the_true_force():
     first = result.outcome.first_contact
     window = (result.t >= first) & (result.t <= first + 0.5)
     assert row['first_contact_peak_N'] == float(np.max(result.true_force[window, 0]))
-    assert row['force_rms_10_20s_N'] is None  # a short run has no drift windows
+    assert row['force_rms_w0_N'] is None  # a short run has no 10 s windows
 
 
 @pytest.mark.timeout(120)
-def test_drift_windows_of_a_long_run():
-    """On a run of 30 s or more: RMS errors of seconds 10-20 and of the last 10 s."""
+def test_windows_of_a_long_run():
+    """On a run of 20 s or more: the RMS errors of each 10 s window."""
     result = simulate(scenario('uncertain'), 30.0)
     row, _ = run_simulation((scenario('uncertain'), 30.0))
     t = result.t
     error = result.true_force[:, 0] - result.desired_force
-    early = (t >= 10.0) & (t < 20.0)
-    late = t >= t[-1] - 10.0
-    assert row['force_rms_10_20s_N'] == pytest.approx(np.sqrt(np.mean(error[early] ** 2)),
-                                                      rel=1e-12)
-    assert row['force_rms_last_10s_N'] == pytest.approx(np.sqrt(np.mean(error[late] ** 2)),
-                                                        rel=1e-12)
     y_error = result.desired[:, 1] - result.tool[:, 1]
-    assert row['y_rms_last_10s_m'] == pytest.approx(np.sqrt(np.mean(y_error[late] ** 2)),
-                                                    rel=1e-9)
+    for i in range(3):
+        window = (t >= 10.0 * i) & (t < 10.0 * (i + 1))
+        assert row[f'force_rms_w{i}_N'] == pytest.approx(
+            np.sqrt(np.mean(error[window] ** 2)), rel=1e-12)
+        assert row[f'y_rms_w{i}_m'] == pytest.approx(np.sqrt(np.mean(y_error[window] ** 2)),
+                                                     rel=1e-9)
+    assert row['force_rms_w3_N'] is None
+
+
+def test_a_changing_desired_force_is_judged_from_half_a_second_after_each_change():
+    """F_d steps at 2, 3, 4 s: the last second's force error leaves out 4.0-4.5 s."""
+    s = with_factors(scenario('uncertain'), {'force_profile': 'steps'})
+    result = simulate(s, 5.0)
+    row = measure(result, 5.0)
+    t = result.t
+    error = result.true_force[:, 0] - result.desired_force
+    change = t[np.flatnonzero(np.diff(result.desired_force))[-1] + 1]
+    assert change == 4.0
+    settled_part = (t >= t[-1] - 1.0) & ~((t >= change) & (t < change + 0.5))
+    assert row['force_rms_last_1s_N'] == np.sqrt(np.mean(error[settled_part] ** 2))
+    whole = np.sqrt(np.mean(error[t >= 4.0] ** 2))
+    assert whole > 1.3 * row['force_rms_last_1s_N']  # the step's transient is left out
 
 
 def test_reference_runs():

@@ -76,21 +76,30 @@ def test_what_the_uncompensated_run_also_has_is_not_held_against_the_method():
     assert _judge(uncompensated=stopped, contact_losses=3)[1] == ['contact_lost']
 
 
-def test_drift_and_weights_only_on_long_runs():
-    """The last 10 s at most 1.2 x seconds 10-20, weights bounded: judged when measured."""
-    long = {'force_rms_10_20s_N': 0.1, 'force_rms_last_10s_N': 0.12,
-            'y_rms_10_20s_m': 0.0002, 'y_rms_last_10s_m': 0.00024}
+def test_convergence_and_health_only_on_long_runs():
+    """Each 10 s window at most 1.1 x the one before (above the floors), health bounded."""
+    long = {'force_rms_w0_N': 0.3, 'force_rms_w1_N': 0.1, 'force_rms_w2_N': 0.11,
+            'y_rms_w0_m': 0.0004, 'y_rms_w1_m': 0.0002, 'y_rms_w2_m': 0.00022}
     assert _judge(**long)[0] == 'pass'
-    assert _judge(**{**long, 'force_rms_last_10s_N': 0.121})[1] == ['drift_force']
-    assert _judge(**{**long, 'y_rms_last_10s_m': 0.000241})[1] == ['drift_y']
+    assert _judge(**{**long, 'force_rms_w2_N': 0.111})[1] == ['converge_force']
+    assert _judge(**{**long, 'y_rms_w2_m': 0.000221})[1] == ['converge_y']
     assert _judge(**{**long, 'max_health': 10.5})[1] == ['health']
-    assert _judge(max_health=50.0)[0] == 'pass'  # a 5 s run: no drift judged
+    assert _judge(max_health=50.0)[0] == 'pass'  # a 5 s run: no windows judged
+    # at the exact-model level a window may wobble: below the floors it is not judged
+    floor = {**long, 'force_rms_w1_N': 0.002, 'force_rms_w2_N': 0.004, 'y_rms_w1_m': 5e-6,
+             'y_rms_w2_m': 9e-6}
+    assert _judge(**floor)[0] == 'pass'
+    assert _judge(**{**floor, 'force_rms_w2_N': 0.006})[1] == ['converge_force']
 
 
-def test_the_first_contact_peak_needs_a_nominal_run_that_touches():
-    """When the nominal run never touches the wall there is no peak to compare with."""
-    untouched = _measures(first_contact_s=None, first_contact_peak_N=None)
-    assert _judge(exact=untouched, first_contact_peak_N=90.0)[0] == 'pass'
+def test_a_point_the_nominal_controller_cannot_do_is_beyond_not_a_fail():
+    """The nominal run stops, never touches or loses contact: 'beyond', with the reason."""
+    bad = _judge(exact=_measures(stopped_at_s=0.2, stop_reason='speed'),
+                 force_rms_last_1s_N=5.0)
+    assert bad[:2] == ('beyond', ['nominal_stopped'])
+    assert _judge(exact=_measures(first_contact_s=None, first_contact_peak_N=None))[:2] == \
+        ('beyond', ['nominal_no_contact'])
+    assert _judge(exact=_measures(contact_losses=1))[:2] == ('beyond', ['nominal_contact_lost'])
 
 
 def test_errors():

@@ -88,24 +88,36 @@ def method_rows(rows, condition, method):
 
 
 def tally(rows):
-    """Return (passed, total, {criterion: count}) of method rows, criteria by count."""
+    """Return (passed, judged, {criterion: count}) of method rows, criteria by count.
+
+    Runs 'beyond' the sealed controller (``verdict.beyond``) are not judged: they count
+    neither as passed nor in the total.
+    """
     counts = {}
-    for r in rows:
+    judged = [r for r in rows if r['verdict'] != 'beyond']
+    for r in judged:
         for criterion in r['failed'].split():
             counts[criterion] = counts.get(criterion, 0) + 1
     ordered = dict(sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])))
-    return sum(r['verdict'] == 'pass' for r in rows), len(rows), ordered
+    return sum(r['verdict'] == 'pass' for r in judged), len(judged), ordered
 
 
 def verdict_cell(rows, top=3):
-    """Return the summary cell of one method in one condition, e.g. '**fail** 3/5: y 2'."""
+    """Return the summary cell of one method in one condition, e.g. '**fail** 3/5: y 2'.
+
+    Runs beyond the sealed controller are added apart: '(+2 beyond)'.
+    """
     passed, total, counts = tally(rows)
+    beyond = len(rows) - total
+    extra = f' (+{beyond} beyond)' if beyond else ''
+    if total == 0:
+        return f'beyond {beyond}/{beyond}'
     if passed == total:
-        return f'pass {passed}/{total}'
+        return f'pass {passed}/{total}{extra}'
     if counts.get('error', 0) == total:
-        return f'error {total}/{total}'
+        return f'error {total}/{total}{extra}'
     reasons = ', '.join(f'{k} {v}' for k, v in list(counts.items())[:top])
-    return f'**fail** {passed}/{total}: {reasons}'
+    return f'**fail** {passed}/{total}: {reasons}{extra}'
 
 
 def _number_text(value):
@@ -203,7 +215,9 @@ def format_summary(spec, rows, simulations):
             'the reference runs of the same point and seed (uncompensated; the nominal '
             'controller, exact model without joint friction, for the first-contact peak): see '
             '`nnref/study/verdict.py`. Cells: passed/total and the failed criteria with their '
-            'counts.', '',
+            'counts. A point where even the nominal controller stops, never touches the wall '
+            'or loses contact is beyond the sealed controller: its runs are counted apart '
+            '(+n beyond), not as fails.', '',
             '## Verdict per condition', '', verdict_table(spec, rows).rstrip(), '']
     errors = {}
     for r in rows:

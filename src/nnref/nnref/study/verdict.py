@@ -16,18 +16,24 @@ failed one is named in the run's ``failed`` column):
 - ``first_contact_peak``: the true-force peak after first contact above ``peak_ratio`` times
   the nominal run's (not judged when the nominal run never touches the wall); ``no_contact``:
   the run never touches the wall;
-- drift, on runs of at least ``measures.DRIFT_MIN_DURATION_S``: ``drift_force``, ``drift_y``:
-  the RMS error of the last 10 s above ``drift_ratio`` times that of seconds 10-20;
-  ``health``: the law's health measure (a network's weight norm) above ``health`` at any
-  time (not bounded).
+- convergence, on runs of at least ``measures.WINDOW_MIN_DURATION_S``: ``converge_force``,
+  ``converge_y``: a 10 s window's RMS error above ``drift_ratio`` times the window before (a
+  law that keeps learning never gets worse), unless it is below the floor ``force_floor`` /
+  ``y_floor`` (the exact-model limit's level, where a window's figure is noise);
+  ``health``: the law's health measure (a network's weight norm) above ``health`` at any time
+  (not bounded).
 
-A reference run that failed to run makes the verdict ``error`` (``reference_error``).
+The verdict is ``beyond`` (not a fail, reported apart from the pass rate) when the sealed
+controller cannot do the task even with the exact model: its nominal run latched a protective
+stop, never touched the wall, or lost contact. A reference run that failed to run makes the
+verdict ``error`` (``reference_error``).
 """
 
 from dataclasses import dataclass
 import math
 
 from nnref.core.schema import check, param
+from nnref.study.measures import WINDOWS
 
 
 @dataclass(frozen=True)
@@ -43,8 +49,12 @@ class Targets:
                            low=0.0, high=1e9)
     peak_ratio: float = param(1.0, "largest ratio of the first-contact force peak to the "
                               "nominal run's", low=0.0, high=1e9)
-    drift_ratio: float = param(1.2, 'largest ratio of the RMS error of the last 10 s to that '
-                               'of seconds 10-20 (long runs)', low=0.0, high=1e9)
+    drift_ratio: float = param(1.1, "largest ratio of a 10 s window's RMS error to the "
+                               "window before's (long runs)", low=0.0, high=1e9)
+    force_floor: float = param(0.005, 'window RMS force error below which convergence is not '
+                               'judged', unit='N', low=0.0, high=1e9)
+    y_floor: float = param(1e-5, 'window RMS y error below which convergence is not judged',
+                           unit='m', low=0.0, high=1e9)
     health: float = param(10.0, "largest health measure of the law (a network's weight norm: "
                           "bounded weights; a tenth of the divergence guard's default bound)",
                           low=0.0, high=1e9)
@@ -68,16 +78,29 @@ def _above(value, limit):
     return value is None or not value <= limit
 
 
+def beyond(exact):
+    """Return True when the nominal run (exact model) cannot do the task (module doc)."""
+    return (exact['stopped_at_s'] is not None or exact['first_contact_s'] is None
+            or exact['contact_losses'] > 0)
+
+
 def judge(run, uncompensated, exact, targets):
     """Return (verdict, failed criteria, force ratio, y ratio) of a method run.
 
     run, uncompensated, exact: measure dicts (``nnref.study.measures``) of the run and of its
-    two reference runs; targets: ``Targets``. verdict is 'pass', 'fail' or 'error'.
+    two reference runs; targets: ``Targets``. verdict is 'pass', 'fail', 'beyond' (the failed
+    criteria then say why the nominal run could not) or 'error'.
     """
     if run['status'] != 'ok':
         return 'error', ['error'], None, None
     if uncompensated['status'] != 'ok' or exact['status'] != 'ok':
         return 'error', ['reference_error'], None, None
+    if beyond(exact):
+        reasons = [reason for reason, why in (
+            ('nominal_stopped', exact['stopped_at_s'] is not None),
+            ('nominal_no_contact', exact['first_contact_s'] is None),
+            ('nominal_contact_lost', exact['contact_losses'] > 0)) if why]
+        return 'beyond', reasons, None, None
     failed = []
     if run['divergence_trips']:
         failed.append('diverged')
@@ -98,11 +121,14 @@ def judge(run, uncompensated, exact, targets):
     elif exact['first_contact_peak_N'] is not None and _above(
             run['first_contact_peak_N'], targets.peak_ratio * exact['first_contact_peak_N']):
         failed.append('first_contact_peak')
-    if run['force_rms_10_20s_N'] is not None:  # a long run: drift
-        for axis, unit in (('force', 'N'), ('y', 'm')):
-            early, late = run[f'{axis}_rms_10_20s_{unit}'], run[f'{axis}_rms_last_10s_{unit}']
-            if _above(late, targets.drift_ratio * early):
-                failed.append(f'drift_{axis}')
+    if run['force_rms_w1_N'] is not None:  # a long run: convergence per 10 s window
+        for axis, unit, floor in (('force', 'N', targets.force_floor),
+                                  ('y', 'm', targets.y_floor)):
+            windows = [run[f'{axis}_rms_w{i}_{unit}'] for i in range(WINDOWS)]
+            windows = [w for w in windows if w is not None]
+            if any(_above(late, max(targets.drift_ratio * early, floor))
+                   for early, late in zip(windows, windows[1:])):
+                failed.append(f'converge_{axis}')
         if _above(run['max_health'], targets.health):
             failed.append('health')
     return ('fail' if failed else 'pass'), failed, force_ratio, y_ratio
