@@ -5,7 +5,7 @@ compensator:
   ros__parameters:
     # learn, frozen (no learning) or off (raw trajectory passes)
     mode: 'learn'
-    # the law that computes phi: network, paper, pi
+    # the law that computes phi: network, paper, pi, action, policy
     method: 'network'
     network:
       # hidden units (paper: 6)
@@ -58,6 +58,9 @@ compensator:
       y_gains: [16.0, 80.0]
       # PI gains (k_p [m/s/N], k_i [m/s^2/N]) on the force error in contact
       force_gains: [0.0, 0.2]
+    policy:
+      # policy file (nnref-policy-1 JSON) of method 'policy'
+      path: ''
     gains:
       # M of eq. (10) in y
       position_mass: 1.0

@@ -149,6 +149,20 @@ class ReferenceCompensator:
             raise ValueError(f'steps must be >= 0: {steps}')
         self._paused = max(self._paused, steps)
 
+    def sample(self, measurement, raw, desired_force):
+        """Return the law's ``Sample`` of one control step (what ``step`` hands the law).
+
+        The measured tool position and velocity by forward kinematics of the joints, and the
+        contact decision of the measured force. Changes nothing.
+        """
+        q1, q2 = measurement.q
+        qd1, qd2 = measurement.qd
+        fx = measurement.force[0]
+        x, y, j11, j12, j21, j22 = self._kin.kinematics(q1, q2)
+        k = int(round(measurement.t / self.config.period))
+        return Sample(measurement.t, k, raw, x, y, j11 * qd1 + j12 * qd2, j21 * qd1 + j22 * qd2,
+                      fx, desired_force, fx > self.config.contact_threshold)
+
     def step(self, measurement, raw, desired_force):
         """Return the rewritten reference for one control step and learn.
 
@@ -160,13 +174,7 @@ class ReferenceCompensator:
         if c.mode == 'off':
             return raw
         self._steps += 1
-        q1, q2 = measurement.q
-        qd1, qd2 = measurement.qd
-        fx = measurement.force[0]
-        x, y, j11, j12, j21, j22 = self._kin.kinematics(q1, q2)
-        k = int(round(measurement.t / c.period))
-        sample = Sample(measurement.t, k, raw, x, y, j11 * qd1 + j12 * qd2,
-                        j21 * qd1 + j22 * qd2, fx, desired_force, fx > c.contact_threshold)
+        sample = self.sample(measurement, raw, desired_force)
         self.in_contact = sample.contact
         guard = self.guard
         if guard.tripped and self._rearm_step is not None and self._steps >= self._rearm_step:

@@ -118,7 +118,10 @@ class CompensatorNode(NnrefNode):
         """Build the compensator from parameters; load warm-start weights if asked."""
         super().__init__(**kwargs)
         self.config, options = self.configure()
-        self.compensator = ReferenceCompensator(self.config)
+        try:
+            self.compensator = ReferenceCompensator(self.config)
+        except ValueError as exc:  # the law refuses its configuration (e.g. a policy file)
+            raise ConfigurationError(str(exc)) from None
         self._save_path = options.weights.save_path
         save_dir = os.path.dirname(os.path.abspath(self._save_path)) if self._save_path else ''
         if save_dir and not (os.path.isdir(save_dir) and os.access(save_dir, os.W_OK)):

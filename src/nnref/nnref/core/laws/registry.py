@@ -27,6 +27,8 @@ BUILTIN = {
     'network': 'nnref.core.laws.network:NnrefLaw',
     'paper': 'nnref.core.laws.paper:PaperLaw',
     'pi': 'nnref.core.laws.pi:OuterLoop',
+    'action': 'nnref.core.laws.policy:ActionLaw',
+    'policy': 'nnref.core.laws.policy:PolicyLaw',
 }
 """nnref's own laws: method name -> 'module:Class'."""
 NAME = re.compile(r'^[a-z][a-z0-9_]*$')
