@@ -2,11 +2,12 @@
 # Start only the neural reference compensator, in front of a running cell (scripts/cell.sh):
 # it reads /desired_trajectory and the sensors and publishes /controller/reference_trajectory.
 #
-#   scripts/compensator.sh [--mode learn|frozen|off] [--method LAW] [--load STATE.json]
-#                          [--save STATE.json] [--realtime]
+#   scripts/compensator.sh [--mode learn|frozen|off] [--method LAW] [--policy FILE]
+#                          [--load STATE.json] [--save STATE.json] [--realtime]
 #
-# LAW: a compensator law (network, paper, pi, ... and installed plug-ins; the node refuses an
-# unknown one). Runs in the foreground until Ctrl-C or SIGTERM (then it saves the law's state
+# LAW: a compensator law (network, paper, pi, policy, ... and installed plug-ins; the node
+# refuses an unknown one). --policy FILE: the learned policy FILE (scripts/train.sh) as the law
+# (method policy). Runs in the foreground until Ctrl-C or SIGTERM (then it saves the law's state
 # if --save).
 set -euo pipefail
 # shellcheck source=scripts/lib/common.sh
@@ -25,6 +26,9 @@ while (($#)); do
     --method)
       [[ $# -ge 2 && -n "$2" ]] || fail '--method needs a law name'
       args+=(-p "method:=$2"); shift 2 ;;
+    --policy)
+      [[ $# -ge 2 && -f "$2" ]] || fail '--policy needs an existing policy file (scripts/train.sh)'
+      args+=(-p method:=policy -p "policy.path:=$(realpath -- "$2")"); shift 2 ;;
     --load)
       [[ $# -ge 2 && -f "$2" ]] || fail "--load needs an existing state file"
       args+=(-p "weights.load_path:=$(realpath -- "$2")"); shift 2 ;;

@@ -9,10 +9,13 @@
 # a side-by-side metrics table, the claims, the paper's figures (the harsh pair's own in
 # figures/harsh/).
 #
-#   scripts/demo.sh [--duration S] [--scenario NAME] [--realtime [--fifo]] [--output DIR]
-#                   [--publish]
+#   scripts/demo.sh [--duration S] [--scenario NAME] [--method LAW] [--policy FILE]
+#                   [--realtime [--fifo]] [--output DIR] [--publish]
 #
-# --scenario runs one scenario (any preset of nnref.core.scenarios). --realtime runs the
+# --scenario runs one scenario (any preset of nnref.core.scenarios). --method runs the
+# compensated scenarios with another compensator law (network, paper, pi, policy, ... and
+# installed plug-ins); --policy FILE runs them with a learned policy (method policy,
+# policy.path FILE: a file of scripts/train.sh). --realtime runs the
 # 200 Hz wall-clock mode instead of lockstep; --fifo then moves plant, controller, compensator
 # and trajectory to SCHED_FIFO once they are up (needs CAP_SYS_NICE).
 # Writes bags/<scenario>.mcap, bags/figures/*.png, bags/results.md, bags/claims.md,
@@ -30,6 +33,7 @@ TIMING=lockstep
 FIFO=0
 PUBLISH=0
 OUTPUT=''
+LAW_ARGS=()
 
 while (($#)); do
   case "$1" in
@@ -39,6 +43,12 @@ while (($#)); do
     --scenario)
       [[ $# -ge 2 ]] || fail '--scenario needs a name, e.g. compensated'
       SCENARIO="$2"; shift 2 ;;
+    --method)
+      [[ $# -ge 2 && -n "$2" ]] || fail '--method needs a law name, e.g. pi'
+      LAW_ARGS+=(-p "method:=$2"); shift 2 ;;
+    --policy)
+      [[ $# -ge 2 && -f "$2" ]] || fail '--policy needs an existing policy file (scripts/train.sh)'
+      LAW_ARGS+=(-p method:=policy -p "policy.path:=$(realpath -- "$2")"); shift 2 ;;
     --realtime) TIMING=realtime; shift ;;
     --fifo) FIFO=1; shift ;;
     --publish) PUBLISH=1; shift ;;
@@ -53,8 +63,8 @@ if ! nnref_duration_ok "$DURATION"; then
   fail "--duration must be a positive number of seconds (from one 0.005 s step to \
 $NNREF_DURATION_MAX), got '$DURATION'"
 fi
-if ((PUBLISH)) && [[ -n "$SCENARIO" || "$TIMING" != lockstep ]]; then
-  fail '--publish needs every demo scenario (no --scenario) in lockstep'
+if ((PUBLISH)) && [[ -n "$SCENARIO" || "$TIMING" != lockstep || ${#LAW_ARGS[@]} -gt 0 ]]; then
+  fail '--publish needs every demo scenario (no --scenario) in lockstep with their own laws'
 fi
 if ((FIFO)) && [[ "$TIMING" != realtime ]]; then
   fail '--fifo needs --realtime (lockstep waits for every step; real-time priorities only hurt it)'
@@ -62,8 +72,12 @@ fi
 
 [[ "$DURATION" == *.* ]] || DURATION="$DURATION.0"  # a ROS double parameter
 nnref_prepare
+NNREF_COMPENSATOR_ARGS=("${LAW_ARGS[@]}")
 if [[ -n "$SCENARIO" ]]; then
   nnref_check_scenario "$SCENARIO"
+  if ((${#LAW_ARGS[@]})) && grep -qxF -- "$SCENARIO" < <(python -m nnref.nodes.graph.spec scenarios --cells); then
+    fail "--method, --policy: '$SCENARIO' runs no compensator (e.g. compensated)"
+  fi
   SCENARIOS=("$SCENARIO")
 else
   mapfile -t SCENARIOS < <(python -m nnref.nodes.graph.spec scenarios --demo)

@@ -80,10 +80,14 @@ nnref_graph_args() {
   python -m nnref.nodes.graph.spec launch "$@" >"$file"
 }
 
+# Arguments given to the compensator after its own (e.g. -p method:=policy), by
+# nnref_start_graph.
+NNREF_COMPENSATOR_ARGS=()
+
 # nnref_start_graph LOGDIR SPEC_OPTION... [-- PLANT_ARG...]: start the nodes of
-# nnref_graph_args SPEC_OPTION..., in its order (the plant last, with the PLANT_ARGs), each
-# with its log LOGDIR/NAME.log; the arguments are kept in LOGDIR/graph.args. Run from the
-# repository root.
+# nnref_graph_args SPEC_OPTION..., in its order (the plant last, with the PLANT_ARGs; the
+# compensator with NNREF_COMPENSATOR_ARGS), each with its log LOGDIR/NAME.log; the arguments
+# are kept in LOGDIR/graph.args. Run from the repository root.
 nnref_start_graph() {
   local logs="$1" spec=() words=() cmd=() word
   shift
@@ -101,6 +105,7 @@ nnref_start_graph() {
       continue
     fi
     [[ "${cmd[0]}" == plant ]] && cmd+=("$@")
+    [[ "${cmd[0]}" == compensator ]] && cmd+=("${NNREF_COMPENSATOR_ARGS[@]}")
     nnref_start "${cmd[0]}" "$logs/${cmd[0]}.log" "${cmd[@]}"
     cmd=()
   done
