@@ -201,3 +201,19 @@ def test_vector_env_of_8_async_equals_sync():
         envs.close()
         runs.append((obs, np.array(rewards)))
     assert np.array_equal(runs[0][0], runs[1][0]) and np.array_equal(runs[0][1], runs[1][1])
+
+
+def test_readme_documents_the_observation():
+    """The README's observation table is OBSERVATION (names, order, scales)."""
+    import pathlib
+    import re
+
+    from nnref.core.laws.policy import LAST_ACTION, OBSERVATION
+
+    readme = (pathlib.Path(__file__).resolve().parents[2] / 'README.md').read_text()
+    rows = re.findall(r'^\| (\d+) \| `(\w+)` \| (.*?) \| ([\d.]+) \|$', readme, flags=re.M)
+    expected = [(str(i), name, what, f'{scale:g}') for i, (name, scale, what) in
+                enumerate(OBSERVATION)]
+    expected += [(str(len(OBSERVATION) + i), name, what, '1') for i, (name, what) in
+                 enumerate(LAST_ACTION)]
+    assert rows == expected

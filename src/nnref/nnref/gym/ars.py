@@ -33,7 +33,7 @@ ENV_DEFAULTS = {'preset': 'uncertain'}
 class ArsConfig:
     """Hyper-parameters of ARS V1-t (module docstring) and the policy's shape."""
 
-    iterations: int = param(60, 'ARS iterations', low=1, high=100000)
+    iterations: int = param(150, 'ARS iterations', low=1, high=100000)
     directions: int = param(8, 'random directions per iteration', low=1, high=10000)
     top: int = param(4, 'best directions used per update', low=1, high=10000)
     step_size: float = param(0.02, 'step size alpha', low=0.0, open_low=True, high=100.0)
@@ -72,16 +72,18 @@ _ENVS = {}
 
 
 def evaluate(job):
-    """Return the training return of one candidate: job = (policy, env kwargs, seeds).
+    """Return (training return, CPU seconds) of one candidate: job = (policy, kwargs, seeds).
 
     The function a worker runs (one environment per process and kwargs, reused).
     """
+    start = time.process_time()
     policy, kwargs, seeds = job
     key = repr(sorted(kwargs.items()))
     env = _ENVS.get(key)
     if env is None:
         env = _ENVS[key] = SealedCellEnv(**kwargs)
-    return sum(rollout(env, policy, int(seed))[0] for seed in seeds)
+    total = sum(rollout(env, policy, int(seed))[0] for seed in seeds)
+    return total, time.process_time() - start
 
 
 @dataclass
@@ -89,13 +91,16 @@ class Training:
     """What a training produced: the policy kept and the learning curve.
 
     curve: per iteration (iteration, return of its theta, best so far, elapsed s);
-    zero_return: the return of the zero policy (no compensation).
+    zero_return: the return of the zero policy (no compensation); wall_time, cpu_time: of the
+    training, and of its episodes (s; CPU seconds do not depend on what else the machine ran).
     """
 
     policy: Policy
     curve: list
     zero_return: float
     wall_time: float
+    cpu_time: float
+    episodes: int
 
 
 def train(config, executor, env_kwargs=None, progress=None):
@@ -112,8 +117,15 @@ def train(config, executor, env_kwargs=None, progress=None):
     theta = template.parameters()
     start = time.monotonic()
     tag = f'ars-{config.seed}-{time.time_ns()}'
-    zero = executor.map(evaluate, {f'{tag}-zero': (template, kwargs, seeds)})
-    zero_return = best_return = zero[f'{tag}-zero']
+    cpu, episodes = [0.0], [0]
+
+    def run(jobs):
+        results = executor.map(evaluate, jobs)
+        cpu[0] += sum(seconds for _, seconds in results.values())
+        episodes[0] += len(jobs) * len(seeds)
+        return {key: value for key, (value, _) in results.items()}
+
+    zero_return = best_return = run({f'{tag}-zero': (template, kwargs, seeds)})[f'{tag}-zero']
     best, curve = theta, []
     for iteration in range(1, config.iterations + 1):
         deltas = rng.standard_normal((config.directions, theta.size))
@@ -122,7 +134,7 @@ def train(config, executor, env_kwargs=None, progress=None):
             for sign in (1, -1):
                 candidate = template.with_parameters(theta + sign * config.noise * delta)
                 jobs[f'{tag}-{iteration}-{i}{"+-"[sign < 0]}'] = (candidate, kwargs, seeds)
-        returns = executor.map(evaluate, jobs)
+        returns = run(jobs)
         current = returns[f'{tag}-{iteration}-theta']
         if current > best_return:
             best, best_return = theta, current
@@ -135,8 +147,7 @@ def train(config, executor, env_kwargs=None, progress=None):
             theta = theta + config.step_size / (config.top * sigma) * step
         if iteration == config.iterations:  # the last update is evaluated too
             key = f'{tag}-final'
-            final = executor.map(evaluate, {key: (template.with_parameters(theta), kwargs,
-                                                  seeds)})[key]
+            final = run({key: (template.with_parameters(theta), kwargs, seeds)})[key]
             if final > best_return:
                 best, best_return = theta, final
         elapsed = time.monotonic() - start
@@ -144,4 +155,4 @@ def train(config, executor, env_kwargs=None, progress=None):
         if progress is not None:
             progress(iteration, config.iterations, current, best_return, zero_return, elapsed)
     return Training(template.with_parameters(best), curve, zero_return,
-                    time.monotonic() - start)
+                    time.monotonic() - start, cpu[0], episodes[0])

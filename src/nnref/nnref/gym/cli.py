@@ -15,6 +15,7 @@ A bad option is one line on stderr and exit 2; a bag that does not match exits 1
 
 import argparse
 import csv
+import json
 import math
 import os
 import shutil
@@ -137,7 +138,14 @@ def _train(ns):
         writer.writerow((0, repr(training.zero_return), repr(training.zero_return), 0.0))
         writer.writerows((i, repr(r), repr(b), f'{e:.3f}') for i, r, b, e in training.curve)
     best = training.curve[-1][2]
-    print(f'[train] trained in {training.wall_time:.1f} s: return {best:.6g} against '
+    timing = {'wall_s': training.wall_time, 'cpu_s': training.cpu_time,
+              'episodes': training.episodes, 'where': executor.where,
+              'iterations': config.iterations}
+    with open(os.path.join(ns.output, 'timing.json'), 'w', encoding='utf-8') as f:
+        json.dump(timing, f, indent=2)
+        f.write('\n')
+    print(f'[train] trained in {training.wall_time:.1f} s ({training.episodes} episodes, '
+          f'{training.cpu_time:.1f} CPU-s): return {best:.6g} against '
           f'{training.zero_return:.6g} without compensation; policy {path}', file=sys.stderr)
     return 0
 
