@@ -16,12 +16,14 @@
 #      cores; --no-compare skips it): DIR/study/ and the verdict table DIR/study/table.md.
 #
 #   scripts/train.sh [--iterations N] [--seed S] [--hidden W[,W]] [--randomize suite]
-#                    [--serial | --workers N] [--output DIR] [--no-compare] [--publish]
+#                    [--episodes N] [--serial | --workers N] [--output DIR] [--no-compare]
+#                    [--publish]
 #
 # DIR defaults to bags/train. --publish (needs the comparison) copies the policy to
 # config/policies/uncertain_ars.json, the table into README.md and the figure to
 # docs/figures/gym/policy.png. --randomize suite trains with domain randomization over the
-# standard suite's random condition instead of the uncertain cell alone.
+# standard suite's random condition instead of the uncertain cell alone; --episodes N makes a
+# return the sum of N episodes (of N cells drawn anew each iteration, with --randomize).
 set -euo pipefail
 # shellcheck source=scripts/lib/common.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib/common.sh"
@@ -34,7 +36,7 @@ train_args=()
 
 while (($#)); do
   case "$1" in
-    --iterations|--seed|--workers)
+    --iterations|--seed|--workers|--episodes)
       [[ $# -ge 2 && "$2" =~ ^[0-9]+$ ]] || fail "$1 needs a whole number"
       train_args+=("$1" "$2"); shift 2 ;;
     --hidden)

@@ -18,7 +18,7 @@ QUICK = dict(iterations=2, directions=2, top=1)
 
 def test_ars_improves_on_no_compensation_and_is_deterministic():
     """Two iterations beat the zero policy; the same seed gives the same policy."""
-    config = ArsConfig(**QUICK, episodes=(1,))
+    config = ArsConfig(**QUICK)
     runs = []
     for _ in range(2):
         with SerialExecutor() as executor:
@@ -72,6 +72,23 @@ def test_train_script_help_and_errors():
                           (['--publish', '--no-compare'], 'needs the comparison')):
         done = subprocess.run(['bash', script, *args], capture_output=True, text=True,
                               timeout=30)
+        assert done.returncode == 2 and message in done.stderr, done.stderr
+        assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_the_scripts_take_a_policy_file(tmp_path):
+    """demo.sh and compensator.sh --policy: a missing file, a cell without compensator."""
+    policy = tmp_path / 'p.json'
+    policy.write_text('{}')
+    for args, message in (
+            (['demo.sh', '--policy', str(tmp_path / 'none.json')], 'existing policy file'),
+            (['compensator.sh', '--policy', str(tmp_path / 'none.json')],
+             'existing policy file'),
+            (['demo.sh', '--scenario', 'uncertain', '--policy', str(policy)],
+             "'uncertain' runs no compensator")):
+        done = subprocess.run(['bash', str(ROOT / 'scripts' / args[0]), *args[1:]],
+                              stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                              timeout=120, env=dict(os.environ))
         assert done.returncode == 2 and message in done.stderr, done.stderr
         assert len(done.stderr.strip().splitlines()) == 1
 

@@ -8,8 +8,11 @@ reinforcement learning" (NeurIPS 2018), algorithm V1-t, on the flat parameters t
     keep the ``top`` directions by max(r_i+, r_i-); sigma_R = std of their 2 top returns
     theta <- theta + step_size / (top * sigma_R) * sum (r_i+ - r_i-) delta_i
 
-A return is the sum of the environment's rewards (``nnref.gym.env``) over the training episodes
-(by default one episode of the uncertain cell: noise-free, so one episode is exact). Numpy
+A return is the sum of the environment's rewards (``nnref.gym.env``) over ``episodes`` episodes
+(by default one episode of the uncertain cell: noise-free, so one episode is exact). The
+candidates of an iteration share reset seeds drawn for that iteration (with domain
+randomization, a new draw of cells each iteration); theta itself is evaluated on the fixed
+seeds 1 .. episodes, so its returns compare across iterations. Numpy
 only; the episodes of an iteration run in parallel on Dask (``nnref.study.runner``) or
 serially. The policy kept is the best evaluated theta (each iteration evaluates its theta
 once more, the last one also the theta of its update), and the same seed gives the same policy
@@ -44,8 +47,7 @@ class ArsConfig:
     action_scale: tuple = param((0.05, 0.1), 'output bounds of the policy (phi_p [m], phi_f '
                                 '[m/s]); within the envelope', low=0.0, open_low=True,
                                 high=1e9)
-    episodes: tuple = param((1,), 'reset seeds of the training episodes of one return',
-                            low=0, high=2 ** 31 - 1, length=None)
+    episodes: int = param(1, 'episodes of one return', low=1, high=10000)
     seed: int = param(1, 'seed of the random directions', low=0, high=2 ** 31 - 1)
 
     def __post_init__(self):
@@ -53,8 +55,6 @@ class ArsConfig:
         check(self)
         if self.top > self.directions:
             raise ValueError(f'top = {self.top} exceeds directions = {self.directions}')
-        if not self.episodes:
-            raise ValueError('episodes: at least one reset seed')
 
 
 def rollout(env, policy, seed=None, options=None):
@@ -110,7 +110,8 @@ def train(config, executor, env_kwargs=None, progress=None):
     iteration.
     """
     kwargs = {**ENV_DEFAULTS, **(env_kwargs or {})}
-    seeds = tuple(config.episodes)
+    evaluation = tuple(range(1, config.episodes + 1))
+    draws = np.random.default_rng([config.seed, 1])  # apart from the directions' generator
     rng = np.random.default_rng(config.seed)
     template = Policy.zeros([int(n) for n in config.hidden], config.action_scale,
                             description=f'ARS V1-t on {kwargs}, {config}')
@@ -122,14 +123,17 @@ def train(config, executor, env_kwargs=None, progress=None):
     def run(jobs):
         results = executor.map(evaluate, jobs)
         cpu[0] += sum(seconds for _, seconds in results.values())
-        episodes[0] += len(jobs) * len(seeds)
+        episodes[0] += len(jobs) * config.episodes
         return {key: value for key, (value, _) in results.items()}
 
-    zero_return = best_return = run({f'{tag}-zero': (template, kwargs, seeds)})[f'{tag}-zero']
+    zero_return = best_return = run({f'{tag}-zero': (template, kwargs, evaluation)})[
+        f'{tag}-zero']
     best, curve = theta, []
     for iteration in range(1, config.iterations + 1):
         deltas = rng.standard_normal((config.directions, theta.size))
-        jobs = {f'{tag}-{iteration}-theta': (template.with_parameters(theta), kwargs, seeds)}
+        seeds = tuple(int(s) for s in draws.integers(0, 2 ** 31 - 1, config.episodes))
+        jobs = {f'{tag}-{iteration}-theta': (template.with_parameters(theta), kwargs,
+                                             evaluation)}
         for i, delta in enumerate(deltas):
             for sign in (1, -1):
                 candidate = template.with_parameters(theta + sign * config.noise * delta)
@@ -147,7 +151,7 @@ def train(config, executor, env_kwargs=None, progress=None):
             theta = theta + config.step_size / (config.top * sigma) * step
         if iteration == config.iterations:  # the last update is evaluated too
             key = f'{tag}-final'
-            final = run({key: (template.with_parameters(theta), kwargs, seeds)})[key]
+            final = run({key: (template.with_parameters(theta), kwargs, evaluation)})[key]
             if final > best_return:
                 best, best_return = theta, final
         elapsed = time.monotonic() - start
