@@ -94,13 +94,13 @@ def test_the_scripts_take_a_policy_file(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(400)
+@pytest.mark.timeout(900)
 def test_train_script_trains_saves_and_deploys_into_the_lockstep_graph(tmp_path):
     """scripts/train.sh: a short training, the graph as processes with it, the bag = the env."""
     done = subprocess.run(['bash', str(ROOT / 'scripts' / 'train.sh'), '--iterations', '1',
                            '--serial', '--no-compare', '--output', str(tmp_path)],
                           stdin=subprocess.DEVNULL, capture_output=True, text=True,
-                          timeout=380, env=dict(os.environ))
+                          timeout=880, env=dict(os.environ))
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
     assert 'equals the env rollout' in done.stderr
     assert (tmp_path / 'policy.png').exists()

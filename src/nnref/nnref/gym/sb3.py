@@ -3,8 +3,9 @@
 Not part of the default install (``pip install -r requirements-rl.txt`` into .venv). PPO's
 Gaussian policy acts through ``TanhActions``: u -> phi = action_scale * tanh(u), so its mean
 network (tanh MLP, then linear) followed by the wrapper is a ``nnref.core.laws.policy.Policy``
-(exactly, but for the clip of |u| at 10, where tanh differs from 1 by 4e-9), and ``export`` writes it as a policy file that runs
-as the compensator law 'policy' (the graph, the study), without torch.
+(exactly, but for the clip of |u| at 10, where tanh differs from 1 by 4e-9), and ``export``
+writes it as a policy file that runs as the compensator law 'policy' (the graph, the study),
+without torch.
 
     python -m nnref.gym.sb3 --output DIR [--seed S] [--timesteps N] [--envs N]
 
