@@ -11,9 +11,9 @@
 #      with the compensator's method 'policy' (scripts/demo.sh --scenario compensated
 #      --policy DIR/policy.json), recorded to DIR/deploy/compensated.mcap, and checks that the
 #      bag equals the environment's rollout of the policy, every step (to 1e-9);
-#   3. compares it on the standard suite beside no compensation, the network and the PI loop
-#      (config/studies/policy.yaml for this policy, the study on Dask: about 6 minutes on 2
-#      cores; --no-compare skips it): DIR/study/ and the verdict table DIR/study/table.md.
+#   3. compares it on the standard suite beside the suite's other methods (the spec written by
+#      python -m nnref.gym.cli spec from config/studies/robustness.yaml; the study on Dask;
+#      --no-compare skips it): DIR/study/ and the verdict table DIR/study/table.md.
 #
 #   scripts/train.sh [--iterations N] [--seed S] [--hidden W[,W]] [--randomize suite]
 #                    [--episodes N] [--serial | --workers N] [--output DIR] [--no-compare]

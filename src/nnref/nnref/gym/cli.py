@@ -4,7 +4,8 @@
   writes DIR/policy.json (``nnref-policy-1``) and DIR/training.csv (the learning curve).
 - ``check BAG POLICY``: the bag of a lockstep graph run with method 'policy' against the
   environment's rollout of the same policy (every step of every recorded series, to 1e-9).
-- ``spec POLICY OUT.yaml``: the comparison spec (config/studies/policy.yaml) for POLICY.
+- ``spec POLICY OUT.yaml``: the comparison spec for POLICY: the standard suite's
+  (config/studies/robustness.yaml) conditions with the methods ``COMPARISON_METHODS``.
 - ``figure DIR``: docs' figure of a training: the learning curve, and the uncertain cell's force
   and y errors with no compensation, the network, the PI loop and the policy.
 - ``publish DIR [--name ppo]``: the policy to config/policies/, the comparison table
@@ -26,7 +27,9 @@ import numpy as np
 
 PERIOD = 0.005
 CHECK_TOLERANCE = 1e-9
-COMPARISON_SPEC = os.path.join('config', 'studies', 'policy.yaml')
+SUITE = os.path.join('config', 'studies', 'robustness.yaml')
+COMPARISON_METHODS = ('none', 'repetitive', 'network', 'pi', 'pi_force')
+"""The suite's methods the policy is compared with (their overrides are the suite's)."""
 PUBLISHED_POLICY = os.path.join('config', 'policies', 'uncertain_ars.json')
 FIGURE = os.path.join('docs', 'figures', 'gym', 'policy.png')
 PUBLISHED = {'policy': (PUBLISHED_POLICY, 'scripts/train.sh --publish'),
@@ -220,17 +223,31 @@ def _check(ns):
     return 0
 
 
+def comparison_spec(policy, policy_only=False):
+    """Return the comparison spec of a policy file (plain data, as the YAML would give).
+
+    The standard suite (``SUITE``) with its methods ``COMPARISON_METHODS`` and the policy's,
+    named 'policy' (only the policy's with ``policy_only``).
+    """
+    import yaml
+
+    with open(SUITE, encoding='utf-8') as f:
+        data = yaml.safe_load(f)
+    methods = {} if policy_only else {m: data['methods'][m] for m in COMPARISON_METHODS}
+    methods['policy'] = {'compensator.method': 'policy', 'compensator.policy.path': policy}
+    data.update(name='policy', methods=methods, description=(
+        f'The standard suite ({SUITE}) with the learned policy {policy} beside '
+        + ', '.join(COMPARISON_METHODS) + '.'))
+    return data
+
+
 def _spec(ns):
     import yaml
 
-    with open(COMPARISON_SPEC, encoding='utf-8') as f:
-        data = yaml.safe_load(f)
-    data['methods']['policy']['compensator.policy.path'] = os.path.abspath(ns.policy)
-    if ns.policy_only:
-        data['methods'] = {'policy': data['methods']['policy']}
+    data = comparison_spec(os.path.abspath(ns.policy), ns.policy_only)
     with open(ns.output, 'w', encoding='utf-8') as f:
-        f.write(f'# {COMPARISON_SPEC} for the policy {os.path.abspath(ns.policy)} '
-                '(written by scripts/train.sh)\n')
+        f.write(f'# The comparison spec of {os.path.abspath(ns.policy)} (written by '
+                f'python -m nnref.gym.cli spec from {SUITE})\n')
         yaml.safe_dump(data, f, sort_keys=False, width=99)
     return 0
 
