@@ -10,8 +10,6 @@ SHELL ["/bin/bash", "-o", "pipefail", "-c"]
 # hadolint ignore=DL3008
 RUN apt-get update \
     && apt-get install -y --no-install-recommends \
-        gcc \
-        python3-dev \
         python3-venv \
         python3-pip \
         ros-jazzy-rosbag2-storage-mcap \

@@ -146,15 +146,6 @@ fi
 
 # --- colcon build -----------------------------------------------------------------------------
 [[ -L "$WS/src" ]] || die "$WS/src must be a symlink to ../src"
-# The package compiles two small C kernels (nnref/core/_rk4.c, _network.c).
-CC_BIN="${CC:-cc}"
-command -v "$CC_BIN" >/dev/null 2>&1 || command -v gcc >/dev/null 2>&1 \
-  || die "no C compiler ('$CC_BIN' or gcc) on PATH: nnref builds two C kernels" \
-    '(Debian/Ubuntu: apt install gcc)'
-"$VPY" -c 'import os, sysconfig, sys
-sys.exit(0 if os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")) else 1)' \
-  || die "the Python headers (Python.h) of $PY are missing: nnref builds two C kernels" \
-    "(Debian/Ubuntu: apt install python$PYVER-dev)"
 # Build against a clean environment: keep this workspace's own install tree and the venv out of
 # the prefix chain (install/setup.bash would otherwise try to source them as underlays).
 clean_path() {

@@ -2,7 +2,7 @@
 
 from glob import glob
 
-from setuptools import Extension, find_packages, setup
+from setuptools import find_packages, setup
 
 package_name = 'nnref'
 
@@ -17,12 +17,6 @@ EXECUTABLES = {
     'study': 'nnref.study.cli:main',
 }
 
-# Compiled twins of the plant's RK4 step and of the network's forward/update: bit for bit their
-# Python references (see nnref/core/_rk4.c for why these flags).
-FLAGS = ['-O2', '-ffp-contract=off', '-fno-fast-math', '-fno-builtin-sin', '-fno-builtin-cos']
-KERNELS = [Extension('nnref.core._rk4', ['nnref/core/_rk4.c'], extra_compile_args=FLAGS),
-           Extension('nnref.core._network', ['nnref/core/_network.c'], extra_compile_args=FLAGS)]
-
 setup(
     name=package_name,
     version='0.1.0',
@@ -35,7 +29,6 @@ setup(
         ('share/' + package_name + '/config/studies', glob('config/studies/*.yaml')),
     ],
     install_requires=['setuptools'],
-    ext_modules=KERNELS,
     zip_safe=False,
     maintainer='nnref maintainers',
     maintainer_email='maintainers@nnref.dev',

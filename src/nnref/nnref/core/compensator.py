@@ -17,17 +17,17 @@ law goes through the same envelope and divergence guard (``nnref.core.envelope``
 and loads what it learned the same way (``save_state``, ``load_state``).
 """
 
-from collections import deque
-from dataclasses import make_dataclass, replace
+from dataclasses import make_dataclass
 import math
 
 from nnref.core.controller import ImpedanceGains
-from nnref.core.envelope import CorrectionEnvelope, DivergenceGuard, EnvelopeConfig
-from nnref.core.laws.base import Sample
+from nnref.core.envelope import CorrectionEnvelope, DivergenceGuard, EnvelopeConfig, window_push
+from nnref.core.kernel import kernel
+from nnref.core.laws.base import CONTACT, FD, FX, K, Sample, T, VX, VY, X, Y
 from nnref.core.laws.registry import LAWS, sections
-from nnref.core.model import TwoLinkArm, TwoLinkParameters
+from nnref.core.model import kinematics
 from nnref.core.schema import check, param, section
-from nnref.core.signals import ReferencePoint
+from nnref.core.signals import reference_tuple, ReferencePoint
 from nnref.core.state_files import read_state, StateFileError, write_state
 from nnref.core.timing import period_param
 
@@ -36,15 +36,33 @@ METHODS = tuple(LAWS)
 """Every compensator law of this installation (``nnref.core.laws.registry``)."""
 
 
+TRIPS = ('output not finite', 'health measure not finite or above its bound (diverged)',
+         'correction saturated at the envelope (unstable learning)')
+"""Why the divergence guard trips (``fault`` returns an index, or NO_FAULT)."""
+NO_FAULT, NOT_FINITE, UNHEALTHY, SATURATED = -1, 0, 1, 2
+
+
+@kernel
+def rewrite(raw, phi_p, phi_f, velocity, in_contact):
+    """Return the reference tuple the sealed controller gets from the raw one and phi (eq. 10).
+
+    phi_p [m] shifts the desired y position; phi_f shifts the x reference: its velocity [m/s]
+    in contact space, and in free space its position [m] (eq. 10) or, with ``velocity``, its
+    velocity too (the law's ``velocity_channel``).
+    """
+    x, y, vx, vy, ax, ay = raw
+    if velocity or in_contact:
+        return (x, y + phi_p, vx + phi_f, vy, ax, ay)
+    return (x + phi_f, y + phi_p, vx, vy, ax, ay)
+
+
 def rewrite_reference(raw, phi_p, phi_f, in_contact):
     """Map (raw reference, phi) to the reference the sealed controller gets, as eq. (10).
 
     phi_p [m] shifts the desired y position; phi_f shifts the x reference: its position [m] in
     free space, its velocity [m/s] in contact space.
     """
-    if in_contact:
-        return replace(raw, y=raw.y + phi_p, vx=raw.vx + phi_f)
-    return replace(raw, y=raw.y + phi_p, x=raw.x + phi_f)
+    return ReferencePoint(*rewrite(reference_tuple(raw), phi_p, phi_f, False, in_contact))
 
 
 def rewrite_velocity(raw, phi_p, phi_f):
@@ -54,7 +72,44 @@ def rewrite_velocity(raw, phi_p, phi_f):
     it adds B phi_f / M to the controller's acceleration command on both sides of a contact
     switch (beyond the paper; see ``nnref.core.laws.network``).
     """
-    return ReferencePoint(raw.x, raw.y + phi_p, raw.vx + phi_f, raw.vy, raw.ax, raw.ay)
+    return ReferencePoint(*rewrite(reference_tuple(raw), phi_p, phi_f, True, False))
+
+
+def compensator_params(config):
+    """Return (l1, l2, contact_threshold, period, learn mode) of a ``CompensatorConfig``."""
+    l1, l2 = config.link_lengths
+    return (float(l1), float(l2), float(config.contact_threshold), float(config.period),
+            config.mode == 'learn')
+
+
+@kernel
+def measured_sample(p, t, raw, q1, q2, qd1, qd2, fx, desired_force):
+    """Return the sample tuple (``laws.base``) of a step: kinematics of the measured joints."""
+    x, y, j11, j12, j21, j22 = kinematics(p[0], p[1], q1, q2)
+    contact = 1.0 if fx > p[2] else 0.0
+    return (t, float(round(t / p[3])), raw[0], raw[1], raw[2], raw[3], raw[4], raw[5], x, y,
+            j11 * qd1 + j12 * qd2, j21 * qd1 + j22 * qd2, fx, desired_force, contact)
+
+
+@kernel
+def learning(p, tripped, rearming, rearm_step, steps, paused):
+    """Return (rearm now, learn, paused) of a step: a 'relearn' pause ends, the law learns."""
+    rearm = tripped and rearming and steps >= rearm_step
+    if rearm:
+        tripped = False
+    return rearm, p[4] and not tripped and paused == 0, max(0, paused - 1)
+
+
+@kernel
+def fault(tripped, finite, healthy):
+    """Return NOT_FINITE, UNHEALTHY or NO_FAULT for an untripped guard."""
+    if tripped:
+        return NO_FAULT
+    if not finite:
+        return NOT_FINITE
+    if not healthy:
+        return UNHEALTHY
+    return NO_FAULT
 
 
 def _first_line(cls):
@@ -110,14 +165,15 @@ class ReferenceCompensator:
         """Create the method's law (seeded initial state)."""
         self.config = config
         self.law = LAWS[config.method](config)
-        self._kin = TwoLinkArm(TwoLinkParameters(link_lengths=config.link_lengths))
+        self.params = compensator_params(config)
         self.phi = (0.0, 0.0)  # (phi_p, phi_f)
         self.in_contact = False
         self.envelope = CorrectionEnvelope(config.envelope)
         self.guard = DivergenceGuard(config.envelope)
         self._rearm_step = None  # step count at which a 'relearn' fallback learns again
         self._steps = 0
-        self._saturated = deque(maxlen=config.envelope.saturation_window)
+        self._ring = [0.0] * config.envelope.saturation_window  # clamped steps, last window
+        self._window = [0.0] * 3  # envelope.window_push
         self._paused = 0  # steps left without learning (pause_learning)
         self._last_good = config.envelope.fallback == 'last_good'
         if self._last_good:
@@ -160,46 +216,42 @@ class ReferenceCompensator:
         if c.mode == 'off':
             return raw
         self._steps += 1
-        q1, q2 = measurement.q
-        qd1, qd2 = measurement.qd
-        fx = measurement.force[0]
-        x, y, j11, j12, j21, j22 = self._kin.kinematics(q1, q2)
-        k = int(round(measurement.t / c.period))
-        sample = Sample(measurement.t, k, raw, x, y, j11 * qd1 + j12 * qd2,
-                        j21 * qd1 + j22 * qd2, fx, desired_force, fx > c.contact_threshold)
+        (q1, q2), (qd1, qd2) = measurement.q, measurement.qd
+        s = measured_sample(self.params, measurement.t, reference_tuple(raw), q1, q2, qd1, qd2,
+                            measurement.force[0], desired_force)
+        sample = Sample(s[T], int(s[K]), raw, s[X], s[Y], s[VX], s[VY], s[FX], s[FD],
+                        s[CONTACT] != 0.0)
         self.in_contact = sample.contact
         guard = self.guard
-        if guard.tripped and self._rearm_step is not None and self._steps >= self._rearm_step:
+        rearm, learn, self._paused = learning(self.params, guard.tripped,
+                                              self._rearm_step is not None,
+                                              self._rearm_step or 0, self._steps, self._paused)
+        if rearm:
             guard.rearm()
             self._rearm_step = None
-        learn = c.mode == 'learn' and not guard.tripped and self._paused == 0
-        self._paused = max(0, self._paused - 1)
         phi = self.law.step(sample, learn)
         finite = math.isfinite(phi[0]) and math.isfinite(phi[1])
-        if not guard.tripped:
-            if not finite:
-                self._trip('output not finite')
-            elif not guard.healthy(self.law.health()):
-                self._trip('health measure not finite or above its bound (diverged)')
-            elif learn and self._last_good:
-                guard.remember(self.law)
+        why = fault(guard.tripped, finite,
+                    guard.tripped or not finite or guard.healthy(self.law.health()))
+        if why != NO_FAULT:
+            self._trip(TRIPS[why])
+        elif not guard.tripped and learn and self._last_good:
+            guard.remember(self.law)
         if not finite or (guard.tripped and not self._last_good):
             phi = (0.0, 0.0)
         phi_p, phi_f = self.phi = self.envelope.apply(phi)
         if learn and not guard.tripped:
-            saturated = self._saturated
-            saturated.append(self.envelope.saturated)
-            if sum(saturated) > c.envelope.saturation_limit:
-                self._trip('correction saturated at the envelope (unstable learning)')
-        if self.law.velocity_channel:
-            return rewrite_velocity(raw, phi_p, phi_f)
-        return rewrite_reference(raw, phi_p, phi_f, sample.contact)
+            clamped = 1.0 if self.envelope.saturated else 0.0
+            if window_push(self._ring, self._window, clamped) > c.envelope.saturation_limit:
+                self._trip(TRIPS[SATURATED])
+        return ReferencePoint(*rewrite(s[2:8], phi_p, phi_f, self.law.velocity_channel,
+                                       sample.contact))
 
     def _trip(self, reason):
         """Trip the guard and fall back as ``envelope.fallback`` says."""
         env = self.config.envelope
         self.guard.trip(self.law, reason)
-        self._saturated.clear()
+        self._window[:] = [0.0] * 3  # the saturation window starts empty
         if env.fallback == 'relearn' and self.guard.trip_count <= env.max_relearns:
             self.law.reset(env.relearn_scale ** self.guard.trip_count)
             self._rearm_step = self._steps + max(1, int(round(env.relearn_delay

@@ -10,8 +10,18 @@ Force-controlled direction: x (the wall normal). Position-controlled direction: 
 
 from dataclasses import dataclass
 
-from nnref.core.model import TwoLinkArm, TwoLinkParameters
+from nnref.core.kernel import kernel
+from nnref.core.model import (
+    bias_terms,
+    inertia_terms,
+    jdot_qd,
+    kinematics,
+    TwoLinkArm,
+    TwoLinkParameters,
+)
+from nnref.core.protective_stop import stop_check, stop_torque
 from nnref.core.schema import check, param, section
+from nnref.core.signals import reference_tuple
 from nnref.core.supervisor import SafetyConfig, saturate
 
 NOMINAL_MODEL_KINDS = ('rigid_body', 'diagonal', 'identity')
@@ -117,20 +127,9 @@ class ImpedanceController:
     """
 
     def __init__(self, config=ControllerConfig()):
-        """Build the controller's own model from its configuration."""
+        """Build the controller's own model from its configuration (``controller_params``)."""
         self.config = config
-        self._model = TwoLinkArm(config.model.rigid_body)
-        g = config.gains
-        self._kp_over_m = g.position_stiffness / g.position_mass
-        self._bp_over_m = g.position_damping / g.position_mass
-        self._inv_m = 1.0 / g.force_mass
-        self._b = g.force_damping
-        self._k_free = g.free_space_stiffness
-        m = config.model
-        self._rigid = m.kind == 'rigid_body'
-        self._inertia_scale, self._bias_scale = m.inertia_scale, m.bias_scale
-        diagonal = m.inertia if m.kind == 'diagonal' else (1.0, 1.0)
-        self._diagonal = (m.inertia_scale * diagonal[0], m.inertia_scale * diagonal[1])
+        self.params = controller_params(config)
         self.in_contact = False
         self.saturated = False
 
@@ -140,39 +139,93 @@ class ImpedanceController:
         q, qd: measured joint angles/velocities (two each); force: measured (F_x, F_y) [N];
         reference: ``ReferencePoint``; desired_force: F_d along x [N].
         """
-        q1, q2 = q
-        qd1, qd2 = qd
-        fx, fy = force
-        model = self._model
-        x, y, j11, j12, j21, j22 = model.kinematics(q1, q2)
-        vx = j11 * qd1 + j12 * qd2
-        vy = j21 * qd1 + j22 * qd2
-        r = reference
-        # Eq. (10), position-controlled direction y.
-        v_p = r.ay + self._bp_over_m * (r.vy - vy) + self._kp_over_m * (r.y - y)
-        # Eq. (10), force-controlled direction x.
-        self.in_contact = fx > self.config.contact_threshold
-        if self.in_contact:
-            v_f = r.ax + self._inv_m * (desired_force - fx + self._b * (r.vx - vx))
-        else:
-            v_f = r.ax + self._inv_m * (desired_force + self._b * (r.vx - vx)
-                                        + self._k_free * (r.x - x))
-        # Joint acceleration command qdd = J^-1 (V - Jdot qd) (eq. 3).
-        jd1, jd2 = model.jdot_qd(q1, q2, qd1, qd2)
-        a1, a2 = v_f - jd1, v_p - jd2
-        det = j11 * j22 - j12 * j21
-        qdd1 = (j22 * a1 - j12 * a2) / det
-        qdd2 = (j11 * a2 - j21 * a1) / det
-        # tau = D-hat qdd + h-hat + J^T F_e (eq. 8 mapped to joint space).
-        if self._rigid:
-            d11, d12, d22 = model.inertia_terms(q2)
-            h1, h2 = model.bias_terms(q1, q2, qd1, qd2)
-            s, b = self._inertia_scale, self._bias_scale
-            d11, d12, d22, h1, h2 = s * d11, s * d12, s * d22, b * h1, b * h2
-        else:
-            (d11, d22), d12, h1, h2 = self._diagonal, 0.0, 0.0, 0.0
-        tau1 = d11 * qdd1 + d12 * qdd2 + h1 + j11 * fx + j21 * fy
-        tau2 = d12 * qdd1 + d22 * qdd2 + h2 + j12 * fx + j22 * fy
-        tau = saturate((tau1, tau2), self.config.torque_limit)
-        self.saturated = tau != (tau1, tau2)
-        return tau
+        tau1, tau2, self.in_contact, self.saturated = impedance_torque(
+            self.params, q[0], q[1], qd[0], qd[1], force[0], force[1],
+            reference_tuple(reference), desired_force)
+        return tau1, tau2
+
+
+def controller_params(config):
+    """Return the kernel constants of ``impedance_torque``: (arm, law) tuples of floats."""
+    g, m = config.gains, config.model
+    diagonal = m.inertia if m.kind == 'diagonal' else (1.0, 1.0)
+    law = (g.position_stiffness / g.position_mass, g.position_damping / g.position_mass,
+           1.0 / g.force_mass, float(g.force_damping), float(g.free_space_stiffness),
+           1.0 if m.kind == 'rigid_body' else 0.0, float(m.inertia_scale), float(m.bias_scale),
+           m.inertia_scale * diagonal[0], m.inertia_scale * diagonal[1],
+           float(config.contact_threshold), float(config.torque_limit[0]),
+           float(config.torque_limit[1]))
+    return TwoLinkArm(m.rigid_body).kernel_params(), law
+
+
+@kernel
+def impedance_torque(params, q1, q2, qd1, qd2, fx, fy, r, desired_force):
+    """Return (tau1, tau2, in_contact, saturated) of the sealed law (class docstring).
+
+    params: ``controller_params``; r: the reference (x, y, vx, vy, ax, ay).
+    """
+    arm, law = params
+    a1, a2, a3, g1, g2, l1, l2 = arm
+    kp_over_m, bp_over_m, inv_m, b, k_free = law[0], law[1], law[2], law[3], law[4]
+    rigid, inertia_scale, bias_scale, diagonal1, diagonal2 = law[5], law[6], law[7], law[8], law[9]
+    threshold, limit1, limit2 = law[10], law[11], law[12]
+    rx, ry, rvx, rvy, rax, ray = r
+    x, y, j11, j12, j21, j22 = kinematics(l1, l2, q1, q2)
+    vx = j11 * qd1 + j12 * qd2
+    vy = j21 * qd1 + j22 * qd2
+    # Eq. (10), position-controlled direction y.
+    v_p = ray + bp_over_m * (rvy - vy) + kp_over_m * (ry - y)
+    # Eq. (10), force-controlled direction x.
+    in_contact = fx > threshold
+    if in_contact:
+        v_f = rax + inv_m * (desired_force - fx + b * (rvx - vx))
+    else:
+        v_f = rax + inv_m * (desired_force + b * (rvx - vx) + k_free * (rx - x))
+    # Joint acceleration command qdd = J^-1 (V - Jdot qd) (eq. 3).
+    jd1, jd2 = jdot_qd(l1, l2, q1, q2, qd1, qd2)
+    e1, e2 = v_f - jd1, v_p - jd2
+    det = j11 * j22 - j12 * j21
+    qdd1 = (j22 * e1 - j12 * e2) / det
+    qdd2 = (j11 * e2 - j21 * e1) / det
+    # tau = D-hat qdd + h-hat + J^T F_e (eq. 8 mapped to joint space).
+    if rigid != 0.0:
+        d11, d12, d22 = inertia_terms(a1, a2, a3, q2)
+        h1, h2 = bias_terms(a2, g1, g2, q1, q2, qd1, qd2)
+        d11, d12, d22 = inertia_scale * d11, inertia_scale * d12, inertia_scale * d22
+        h1, h2 = bias_scale * h1, bias_scale * h2
+    else:
+        d11, d12, d22, h1, h2 = diagonal1, 0.0, diagonal2, 0.0, 0.0
+    tau1 = d11 * qdd1 + d12 * qdd2 + h1 + j11 * fx + j21 * fy
+    tau2 = d12 * qdd1 + d22 * qdd2 + h2 + j12 * fx + j22 * fy
+    s1, s2 = saturate(tau1, tau2, limit1, limit2)
+    return s1, s2, in_contact, s1 != tau1 or s2 != tau2
+
+
+@kernel
+def protected_torque(params, stop, latched, hold_x, hold_y, q1, q2, qd1, qd2, fx, fy, r,
+                     desired_force):
+    """Return the torque of a step behind the protective stop, and what the stop did.
+
+    (tau1, tau2, in_contact, saturated, latched now, force_ok, |F_e|, speed, hold x, hold y):
+    once latched (before or now, ``stop_check``), the saturated hold torque (``stop_torque``)
+    replaces the law (``impedance_torque``). params: ``controller_params``; stop:
+    ``protective_stop.stop_params``; r: the reference tuple.
+    """
+    arm, law = params
+    x, y, j11, j12, j21, j22 = kinematics(arm[5], arm[6], q1, q2)
+    vx = j11 * qd1 + j12 * qd2
+    vy = j21 * qd1 + j22 * qd2
+    latch_now, force_ok, magnitude, speed = False, True, 0.0, 0.0
+    if not latched:
+        latch_now, force_ok, magnitude, speed, hx, hy = stop_check(stop, fx, fy, x, y, vx, vy)
+        if latch_now:
+            latched, hold_x, hold_y = True, hx, hy
+    if latched:
+        raw1, raw2 = stop_torque(stop, hold_x, hold_y, x, y, vx, vy, j11, j12, j21, j22)
+        tau1, tau2 = saturate(raw1, raw2, law[11], law[12])
+        in_contact, saturated = fx > law[10], tau1 != raw1 or tau2 != raw2
+    else:
+        tau1, tau2, in_contact, saturated = impedance_torque(params, q1, q2, qd1, qd2, fx, fy, r,
+                                                             desired_force)
+    return (tau1, tau2, in_contact, saturated, latch_now, force_ok, magnitude, speed, hold_x,
+            hold_y)

@@ -22,6 +22,7 @@ The defaults never bind a normal run (the compensated 20 s run stays below a ten
 from dataclasses import dataclass
 import math
 
+from nnref.core.kernel import kernel
 from nnref.core.schema import check, param
 
 FALLBACKS = ('relearn', 'last_good', 'pass_through')
@@ -80,18 +81,16 @@ class CorrectionEnvelope:
         self.saturated = False  # the last apply() clamped
 
     def apply(self, phi):
-        """Return phi within the envelope (unchanged, bit for bit, when inside it)."""
+        """Return phi within the envelope (unchanged, bit for bit, when inside it: ``clamp``)."""
         clamps = self.clamped + self.rate_clamped
         out = []
-        previous = self.previous or (None, None)
+        has_previous = self.previous is not None
+        previous = self.previous or (0.0, 0.0)
         for value, prev, bound, rate in zip(phi, previous, self.config.max_correction,
                                             self.config.max_rate):
-            if value > bound or value < -bound:
-                value = bound if value > 0.0 else -bound
-                self.clamped += 1
-            if prev is not None and (value - prev > rate or prev - value > rate):
-                value = prev + rate if value > prev else prev - rate
-                self.rate_clamped += 1
+            value, clamped, rate_clamped = clamp(value, has_previous, prev, bound, rate)
+            self.clamped += clamped
+            self.rate_clamped += rate_clamped
             out.append(value)
         self.previous = (out[0], out[1])
         self.saturated = self.clamped + self.rate_clamped != clamps
@@ -111,7 +110,7 @@ class DivergenceGuard:
 
     def healthy(self, health):
         """Return True if a health measure (``Law.health``) is finite and within the bound."""
-        return math.isfinite(health) and health <= self.config.max_health
+        return healthy(self.config.max_health, health)
 
     def remember(self, law):
         """Take the law's current state as the last good one."""
@@ -127,3 +126,39 @@ class DivergenceGuard:
     def rearm(self):
         """Watch again after a 'relearn' pause (the trip count and reason are kept)."""
         self.tripped = False
+
+
+@kernel
+def clamp(value, has_previous, previous, bound, rate):
+    """Return (value, clamped, rate_clamped): one output of phi within its bound and rate."""
+    clamped = rate_clamped = 0
+    if value > bound or value < -bound:
+        value = bound if value > 0.0 else -bound
+        clamped = 1
+    if has_previous and (value - previous > rate or previous - value > rate):
+        value = previous + rate if value > previous else previous - rate
+        rate_clamped = 1
+    return value, clamped, rate_clamped
+
+
+@kernel
+def healthy(max_health, health):
+    """Return True if a health measure is finite and at most ``max_health``."""
+    return math.isfinite(health) and health <= max_health
+
+
+@kernel
+def window_push(ring, window, value):
+    """Push value (0.0 or 1.0) into the ring of the last len(ring) values; return their sum.
+
+    window: [next index, values held, their sum] (all zero: empty).
+    """
+    head = int(window[0])
+    if window[1] == len(ring):
+        window[2] -= ring[head]
+    else:
+        window[1] += 1.0
+    ring[head] = value
+    window[2] += value
+    window[0] = float((head + 1) % len(ring))
+    return window[2]

@@ -3,6 +3,7 @@
 from dataclasses import dataclass
 import math
 
+from nnref.core.kernel import kernel
 from nnref.core.schema import check, param
 
 
@@ -37,4 +38,15 @@ class JointFriction:
     def torque(self, qd1, qd2):
         """Return the friction torques (tau_f1, tau_f2) opposing the joint velocities."""
         (b1, b2), (c1, c2), s = self.viscous, self.coulomb, self.velocity_scale
-        return (b1 * qd1 + c1 * math.tanh(qd1 / s), b2 * qd2 + c2 * math.tanh(qd2 / s))
+        return friction_torque(b1, c1, s, qd1), friction_torque(b2, c2, s, qd2)
+
+    def kernel_params(self):
+        """Return (b1, b2, c1, c2, velocity_scale) for ``friction_torque``."""
+        (b1, b2), (c1, c2) = self.viscous, self.coulomb
+        return (float(b1), float(b2), float(c1), float(c2), float(self.velocity_scale))
+
+
+@kernel
+def friction_torque(viscous, coulomb, velocity_scale, qd):
+    """Return the friction torque of one joint at velocity qd: the law, written once."""
+    return viscous * qd + coulomb * math.tanh(qd / velocity_scale)

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from nnref.core.kernel import kernel
 from nnref.core.schema import check, param
 
 MASS_MODELS = ('rod', 'point')
@@ -81,35 +82,25 @@ class TwoLinkArm:
 
     # --- scalar kernels (hot path) -------------------------------------------------------
 
+    def kernel_params(self):
+        """Return (a1, a2, a3, g1, g2, l1, l2): the constants the kernels below take."""
+        return (self.a1, self.a2, self.a3, self.g1, self.g2, self.l1, self.l2)
+
     def inertia_terms(self, q2):
         """Return (D11, D12, D22) of the symmetric mass matrix at elbow angle q2."""
-        a2c = self.a2 * math.cos(q2)
-        return self.a1 + 2.0 * a2c, self.a3 + a2c, self.a3
+        return inertia_terms(self.a1, self.a2, self.a3, q2)
 
     def bias_terms(self, q1, q2, qd1, qd2):
         """Return h = C(q, qd) qd + G(q) (eq. 2) as two scalars."""
-        a2s = self.a2 * math.sin(q2)
-        c12 = math.cos(q1 + q2)
-        h1 = -a2s * (2.0 * qd1 * qd2 + qd2 * qd2) + self.g1 * math.cos(q1) + self.g2 * c12
-        h2 = a2s * qd1 * qd1 + self.g2 * c12
-        return h1, h2
+        return bias_terms(self.a2, self.g1, self.g2, q1, q2, qd1, qd2)
 
     def kinematics(self, q1, q2):
         """Return (x, y, J11, J12, J21, J22) of the tool point."""
-        s1, c1 = math.sin(q1), math.cos(q1)
-        s12, c12 = math.sin(q1 + q2), math.cos(q1 + q2)
-        l1, l2 = self.l1, self.l2
-        return (l1 * c1 + l2 * c12, l1 * s1 + l2 * s12,
-                -l1 * s1 - l2 * s12, -l2 * s12, l1 * c1 + l2 * c12, l2 * c12)
+        return kinematics(self.l1, self.l2, q1, q2)
 
     def jdot_qd(self, q1, q2, qd1, qd2):
         """Return the product Jdot(q, qd) qd (the velocity term of eq. 3) as two scalars."""
-        s1, c1 = math.sin(q1), math.cos(q1)
-        s12, c12 = math.sin(q1 + q2), math.cos(q1 + q2)
-        w12 = qd1 + qd2
-        l1, l2 = self.l1, self.l2
-        return (-l1 * c1 * qd1 * qd1 - l2 * c12 * w12 * w12,
-                -l1 * s1 * qd1 * qd1 - l2 * s12 * w12 * w12)
+        return jdot_qd(self.l1, self.l2, q1, q2, qd1, qd2)
 
     # --- textbook API --------------------------------------------------------------------
 
@@ -172,3 +163,39 @@ class TwoLinkArm:
         q2 = math.copysign(math.acos(c2), elbow)
         q1 = math.atan2(y, x) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
         return q1, q2
+
+
+@kernel
+def inertia_terms(a1, a2, a3, q2):
+    """Return (D11, D12, D22) of eq. (1) from the inertial groupings (``TwoLinkArm``)."""
+    a2c = a2 * math.cos(q2)
+    return a1 + 2.0 * a2c, a3 + a2c, a3
+
+
+@kernel
+def bias_terms(a2, g1, g2, q1, q2, qd1, qd2):
+    """Return h = C(q, qd) qd + G(q) of eq. (2) as two scalars."""
+    a2s = a2 * math.sin(q2)
+    c12 = math.cos(q1 + q2)
+    h1 = -a2s * (2.0 * qd1 * qd2 + qd2 * qd2) + g1 * math.cos(q1) + g2 * c12
+    h2 = a2s * qd1 * qd1 + g2 * c12
+    return h1, h2
+
+
+@kernel
+def kinematics(l1, l2, q1, q2):
+    """Return (x, y, J11, J12, J21, J22) of the tool point of links l1, l2."""
+    s1, c1 = math.sin(q1), math.cos(q1)
+    s12, c12 = math.sin(q1 + q2), math.cos(q1 + q2)
+    return (l1 * c1 + l2 * c12, l1 * s1 + l2 * s12,
+            -l1 * s1 - l2 * s12, -l2 * s12, l1 * c1 + l2 * c12, l2 * c12)
+
+
+@kernel
+def jdot_qd(l1, l2, q1, q2, qd1, qd2):
+    """Return Jdot(q, qd) qd (the velocity term of eq. 3) as two scalars."""
+    s1, c1 = math.sin(q1), math.cos(q1)
+    s12, c12 = math.sin(q1 + q2), math.cos(q1 + q2)
+    w12 = qd1 + qd2
+    return (-l1 * c1 * qd1 * qd1 - l2 * c12 * w12 * w12,
+            -l1 * s1 * qd1 * qd1 - l2 * s12 * w12 * w12)

@@ -9,29 +9,93 @@ W1 and W2 as ``NeuralNetwork`` holds them (the last column multiplies the bias i
 ``NeuralNetwork.state`` and ``load_state`` (strict: shape, numbers, finite).
 """
 
+from collections import namedtuple
 from dataclasses import dataclass
-from itertools import chain
 import math
-from operator import mul
 import random
 
-from nnref.core.kernels import choose
+from nnref.core.kernel import dot, kernel, sum_add, sum_end
 from nnref.core.laws.base import check_format, numbers
 from nnref.core.schema import check, param
-
-try:
-    from nnref.core import _network
-except ImportError:  # a source tree that was never built (colcon build compiles _network.c)
-    _network = None
-
 
 WEIGHTS_FORMAT = 'nnref-weights-1'
 WEIGHTS_KEYS = ('format', 'inputs', 'hidden', 'outputs', 'w1', 'w2')
 
 
+NetworkData = namedtuple('NetworkData', 'w1 w2 dw1 dw2 ub hb phi delta back ev flags')
+"""Everything a network changes, for its kernels: W1, W2, their last steps (momentum), the
+last forward pass's [u; 1] and [h; 1], its outputs, work buffers (back-propagated signal,
+NLMS terms, per-output steps) and flags [has_forward]; lists (lists of rows) in the object
+path, float64 arrays in the fused path."""
+
+
+@kernel
 def weight_norm(w1, w2):
-    """Return the Frobenius norm of all weights (inf/nan when one is not finite)."""
-    return math.sqrt(sum(sum(map(mul, row, row)) for row in chain(w1, w2)))
+    """Return the Frobenius norm of all weights (inf/nan when one is not finite).
+
+    As ``math.sqrt(sum(sum(map(mul, row, row)) for row in chain(w1, w2)))``, bit for bit.
+    """
+    f, c = 0.0 + dot(w1[0], w1[0], len(w1[0])), 0.0
+    for i in range(1, len(w1)):
+        f, c = sum_add(f, c, dot(w1[i], w1[i], len(w1[i])))
+    for j in range(len(w2)):
+        f, c = sum_add(f, c, dot(w2[j], w2[j], len(w2[j])))
+    return math.sqrt(sum_end(f, c))
+
+
+@kernel
+def forward(net, u):
+    """Compute phi = W2 [f(W1 [u; 1]); 1] (eqs. 23, 26) into ``net.phi``; keep the activations."""
+    n_in, n_hidden = len(net.ub) - 1, len(net.hb) - 1
+    for k in range(n_in):
+        net.ub[k] = u[k]
+    net.ub[n_in] = 1.0
+    for i in range(n_hidden):
+        net.hb[i] = math.tanh(0.5 * dot(net.w1[i], net.ub, n_in + 1))  # f of eq. (26)
+    net.hb[n_hidden] = 1.0
+    for j in range(len(net.phi)):
+        net.phi[j] = dot(net.w2[j], net.hb, n_hidden + 1)
+    net.flags[0] = 1.0
+
+
+@kernel
+def nlms_steps(net, errors, rates, eps):
+    """Put the per-output steps of ``NeuralNetwork.normalized_update`` into ``net.ev``."""
+    ub, hb, back = net.ub, net.hb, net.back
+    n_hidden = len(hb) - 1
+    uu, hh = dot(ub, ub, len(ub)), dot(hb, hb, n_hidden + 1)
+    for j in range(len(net.ev)):
+        row = net.w2[j]
+        for i in range(n_hidden):
+            back[i] = row[i] * (0.5 * (1.0 - hb[i] * hb[i]))  # d phi_j / d h_i times f'(a_i)
+        net.ev[j] = rates[j] * errors[j] / (eps + hh + uu * dot(back, back, n_hidden))
+
+
+@kernel
+def momentum_step(net, alpha):
+    """Apply Delta w = ev_j d phi_j / d w + alpha Delta w(t - 1) at the last forward pass."""
+    w1, w2, dw1, dw2, ub, hb, ev, delta = (net.w1, net.w2, net.dw1, net.dw2, net.ub, net.hb,
+                                           net.ev, net.delta)
+    n_out, n_hidden, n_input = len(ev), len(hb), len(ub)
+    # Back-propagated signal at each hidden unit, with the pre-update output weights: column
+    # i of W2 dotted with ev (the bias column, last, is not back-propagated).
+    for i in range(n_hidden - 1):
+        f, c = 0.0 + ev[0] * w2[0][i], 0.0
+        for j in range(1, n_out):
+            f, c = sum_add(f, c, ev[j] * w2[j][i])
+        delta[i] = 0.5 * (1.0 - hb[i] * hb[i]) * sum_end(f, c)
+    for j in range(n_out):
+        e, row, drow = ev[j], w2[j], dw2[j]
+        for i in range(n_hidden):
+            d = e * hb[i] + alpha * drow[i]
+            drow[i] = d
+            row[i] += d
+    for i in range(n_hidden - 1):
+        di, row, drow = delta[i], w1[i], dw1[i]
+        for k in range(n_input):
+            d = di * ub[k] + alpha * drow[k]
+            drow[k] = d
+            row[k] += d
 
 
 def bipolar_sigmoid(x):
@@ -81,44 +145,56 @@ class NeuralNetwork:
     """phi = W2 [f(W1 [u; 1]); 1] with f of eq. (26), linear outputs.
 
     Weights are plain nested lists: W1 is hidden x (inputs + 1), W2 outputs x (hidden + 1),
-    the last column multiplying the bias input 1. Small fixed sizes make scalar Python
-    faster than numpy here (see docs/benchmarks.md).
-
-    kernel: 'python' runs ``forward``/``update`` as written below (the reference); 'c' runs
-    their compiled twin ``nnref.core._network`` (``_network.c``: the same operations in the
-    same order on the same lists, bit for bit the same weights and outputs); 'auto' (default)
-    picks 'c' when it is built.
+    the last column multiplying the bias input 1. ``data`` (``NetworkData``) holds them with
+    everything else the kernels ``forward``, ``nlms_steps`` and ``momentum_step`` change; the
+    methods run those kernels as plain Python (the fused closed loop compiles the same ones).
     """
 
-    def __init__(self, config=NetworkConfig(), kernel='auto'):
+    def __init__(self, config=NetworkConfig()):
         """Draw small seeded random initial weights."""
-        self.kernel = choose(kernel, _network, 'nnref.core._network')
         self.config = config
         rng = random.Random(config.seed)
         s = config.init_scale
-        self.w1 = [[rng.uniform(-s, s) for _ in range(config.inputs + 1)]
-                   for _ in range(config.hidden)]
-        self.w2 = [[rng.uniform(-s, s) for _ in range(config.hidden + 1)]
-                   for _ in range(config.outputs)]
-        self.dw1 = [[0.0] * (config.inputs + 1) for _ in range(config.hidden)]
-        self.dw2 = [[0.0] * (config.hidden + 1) for _ in range(config.outputs)]
-        self._input = None
-        self._hidden = None
+        w1 = [[rng.uniform(-s, s) for _ in range(config.inputs + 1)]
+              for _ in range(config.hidden)]
+        w2 = [[rng.uniform(-s, s) for _ in range(config.hidden + 1)]
+              for _ in range(config.outputs)]
+        self._set(w1, w2)
+
+    @property
+    def w1(self):
+        """W1, hidden rows of inputs + 1 floats."""
+        return self.data.w1
+
+    @property
+    def w2(self):
+        """W2, outputs rows of hidden + 1 floats."""
+        return self.data.w2
+
+    @property
+    def dw1(self):
+        """The last step of W1 (momentum memory)."""
+        return self.data.dw1
+
+    @property
+    def dw2(self):
+        """The last step of W2 (momentum memory)."""
+        return self.data.dw2
+
+    def _set(self, w1, w2):
+        c = self.config
+        self.data = NetworkData(
+            w1, w2, [[0.0] * (c.inputs + 1) for _ in range(c.hidden)],
+            [[0.0] * (c.hidden + 1) for _ in range(c.outputs)], [0.0] * (c.inputs + 1),
+            [0.0] * (c.hidden + 1), [0.0] * c.outputs, [0.0] * c.hidden, [0.0] * c.hidden,
+            [0.0] * c.outputs, [0.0])
 
     def forward(self, u):
         """Return phi for input vector u and remember the activations for ``update``."""
-        if self.kernel == 'c':
-            phi, self._input, self._hidden = _network.forward(self.w1, self.w2, u)
-            return phi
-        ub = list(u)
-        ub.append(1.0)
-        tanh = math.tanh
-        # bipolar_sigmoid inlined; sum(map(mul, ...)) sums the same products in the same order
-        # as sum(w * x for w, x in zip(...)), without a generator frame per row.
-        hb = [tanh(0.5 * sum(map(mul, row, ub))) for row in self.w1]
-        hb.append(1.0)
-        self._input, self._hidden = ub, hb
-        return [sum(map(mul, row, hb)) for row in self.w2]
+        if len(u) != self.config.inputs:
+            raise ValueError(f'the network takes {self.config.inputs} inputs, not {len(u)}')
+        forward(self.data, u)
+        return list(self.data.phi)
 
     def update(self, v):
         """Apply one step of eq. (25) with training signal v at the last forward input.
@@ -128,7 +204,11 @@ class NeuralNetwork:
         d phi_j / d W2[j][i] = h_i and d phi_j / d W1[i][k] = W2[j][i] f'(a_i) u_k, with
         f'(a) = (1 - f(a)^2) / 2. Gradients use the weights that produced the last output.
         """
-        self._apply([eta * vj for eta, vj in zip(self.config.learning_rates, v)])
+        self._need_forward()
+        ev = self.data.ev
+        for j, (eta, vj) in enumerate(zip(self.config.learning_rates, v)):
+            ev[j] = eta * vj
+        momentum_step(self.data, self.config.momentum)
 
     def normalized_update(self, errors, rates, eps):
         """Move each output j at the last input by about rates[j] * errors[j] (normalized LMS).
@@ -139,55 +219,21 @@ class NeuralNetwork:
         learning rate normalized by the gradient norm). The steps of all outputs are summed and
         applied as one eq. (25) step (momentum ``config.momentum``).
         """
-        ub, hb = self._need_forward()
-        if self.kernel == 'c':
-            self._apply(_network.nlms_ev(self.w2, ub, hb, errors, rates, eps))
-            return
-        uu, hh = sum(map(mul, ub, ub)), sum(map(mul, hb, hb))
-        slopes = [0.5 * (1.0 - h * h) for h in hb[:-1]]  # f'(a_i) of eq. (26)
-        ev = []
-        for row, rate, error in zip(self.w2, rates, errors):
-            back = list(map(mul, row, slopes))  # d phi_j / d h_i times f'(a_i)
-            ev.append(rate * error / (eps + hh + uu * sum(map(mul, back, back))))
-        self._apply(ev)
+        self._need_forward()
+        nlms_steps(self.data, errors, rates, eps)
+        momentum_step(self.data, self.config.momentum)
 
     def norm(self):
         """Return the Frobenius norm of all weights (``weight_norm``)."""
-        if self.kernel == 'c':
-            return _network.norm(self.w1, self.w2)
         return weight_norm(self.w1, self.w2)
 
     def has_forward(self):
         """Return True once a forward pass was made since creation or ``set_weights``."""
-        return self._input is not None
+        return self.data.flags[0] != 0.0
 
     def _need_forward(self):
-        if self._input is None:
+        if not self.has_forward():
             raise RuntimeError('update() needs a forward() first')
-        return self._input, self._hidden
-
-    def _apply(self, ev):
-        """Apply Delta w = ev_j d phi_j / d w + alpha Delta w(t - 1) at the last forward pass."""
-        ub, hb = self._need_forward()
-        alpha = self.config.momentum
-        if self.kernel == 'c':
-            _network.update(self.w1, self.w2, self.dw1, self.dw2, ub, hb, ev, alpha)
-            return
-        # Back-propagated signal at each hidden unit, with the pre-update output weights:
-        # column i of W2 dotted with ev (the bias column, last, is not back-propagated).
-        delta = [0.5 * (1.0 - h * h) * sum(map(mul, ev, column))
-                 for h, column in zip(hb[:-1], zip(*self.w2))]
-        n_hidden, n_input = len(hb), len(ub)
-        for e, row, drow in zip(ev, self.w2, self.dw2):
-            for i in range(n_hidden):
-                d = e * hb[i] + alpha * drow[i]
-                drow[i] = d
-                row[i] += d
-        for di, row, drow in zip(delta, self.w1, self.dw1):
-            for k in range(n_input):
-                d = di * ub[k] + alpha * drow[k]
-                drow[k] = d
-                row[k] += d
 
     def output_gradient(self, u):
         """Return d phi / d w at input u as (dW1, dW2) per output, for tests and analysis.
@@ -235,9 +281,4 @@ class NeuralNetwork:
         if (len(w1) != c.hidden or any(len(r) != c.inputs + 1 for r in w1)
                 or len(w2) != c.outputs or any(len(r) != c.hidden + 1 for r in w2)):
             raise ValueError('weight shapes do not match the network configuration')
-        self.w1 = [[float(x) for x in r] for r in w1]
-        self.w2 = [[float(x) for x in r] for r in w2]
-        self.dw1 = [[0.0] * (c.inputs + 1) for _ in range(c.hidden)]
-        self.dw2 = [[0.0] * (c.hidden + 1) for _ in range(c.outputs)]
-        self._input = None
-        self._hidden = None
+        self._set([[float(x) for x in r] for r in w1], [[float(x) for x in r] for r in w2])

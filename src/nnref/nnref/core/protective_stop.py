@@ -20,6 +20,7 @@ restarted (a protective stop needs an operator); the torque is still saturated p
 from dataclasses import dataclass
 import math
 
+from nnref.core.kernel import kernel
 from nnref.core.schema import check, param
 
 
@@ -50,11 +51,12 @@ class ProtectiveStopConfig:
 
 
 class ProtectiveStop:
-    """Latches on excessive force and then computes the hold torque."""
+    """Latches on excessive force and then computes the hold torque (``stop_check``)."""
 
     def __init__(self, config=ProtectiveStopConfig()):
         """Start unlatched."""
         self.config = config
+        self.params = stop_params(config)
         self.latched = False
         self.latch_step = None
         self.latch_force = 0.0
@@ -69,30 +71,57 @@ class ProtectiveStop:
         """
         if self.latched:
             return False
-        fx, fy = force
-        magnitude = math.hypot(fx, fy)
-        speed = math.hypot(*velocity)
-        force_ok = math.isfinite(magnitude) and magnitude <= self.config.force_limit
-        speed_ok = math.isfinite(speed) and speed <= self.config.speed_limit
-        if force_ok and speed_ok:
-            return False
+        latch, force_ok, magnitude, speed, hold_x, hold_y = stop_check(
+            self.params, force[0], force[1], tool[0], tool[1], velocity[0], velocity[1])
+        if latch:
+            self.latch(k, force_ok, magnitude, speed, (hold_x, hold_y))
+        return latch
+
+    def latch(self, k, force_ok, magnitude, speed, hold):
+        """Latch at step k with what ``stop_check`` returned (the hold point ``hold``)."""
         self.latched, self.latch_step, self.latch_force = True, k, magnitude
-        self.reason = (f'|F_e| = {magnitude:.1f} N > {self.config.force_limit} N'
-                       if not force_ok else
-                       f'tool speed {speed:.2f} m/s > {self.config.speed_limit} m/s')
-        x, y = tool
-        if math.isfinite(magnitude) and magnitude > 0.0:
-            r = self.config.retreat / magnitude
-            self.hold = (x - r * fx, y - r * fy)
-        else:
-            self.hold = (x, y)
-        return True
+        self.reason = stop_reason(self.config, force_ok, magnitude, speed)
+        self.hold = hold
 
     def torque(self, tool, velocity, jacobian):
         """Return the hold torque J^T (K_h (X_hold - X) - B_h Xdot) (two scalars)."""
-        c = self.config
-        (x, y), (vx, vy) = tool, velocity
-        j11, j12, j21, j22 = jacobian
-        fx = c.hold_stiffness * (self.hold[0] - x) - c.hold_damping * vx
-        fy = c.hold_stiffness * (self.hold[1] - y) - c.hold_damping * vy
-        return j11 * fx + j21 * fy, j12 * fx + j22 * fy
+        return stop_torque(self.params, self.hold[0], self.hold[1], tool[0], tool[1],
+                           velocity[0], velocity[1], *jacobian)
+
+
+def stop_params(c):
+    """Return (force_limit, speed_limit, hold_stiffness, hold_damping, retreat) as floats."""
+    return (float(c.force_limit), float(c.speed_limit), float(c.hold_stiffness),
+            float(c.hold_damping), float(c.retreat))
+
+
+def stop_reason(config, force_ok, magnitude, speed):
+    """Return why the stop latched, from what ``stop_check`` returned."""
+    if not force_ok:
+        return f'|F_e| = {magnitude:.1f} N > {config.force_limit} N'
+    return f'tool speed {speed:.2f} m/s > {config.speed_limit} m/s'
+
+
+@kernel
+def stop_check(p, fx, fy, x, y, vx, vy):
+    """Return (latch, force_ok, |F_e|, speed, hold x, hold y) of a reading (module doc)."""
+    force_limit, speed_limit, retreat = p[0], p[1], p[4]
+    magnitude = math.hypot(fx, fy)
+    speed = math.hypot(vx, vy)
+    force_ok = math.isfinite(magnitude) and magnitude <= force_limit
+    speed_ok = math.isfinite(speed) and speed <= speed_limit
+    if force_ok and speed_ok:
+        return False, force_ok, magnitude, speed, x, y
+    if math.isfinite(magnitude) and magnitude > 0.0:
+        r = retreat / magnitude
+        return True, force_ok, magnitude, speed, x - r * fx, y - r * fy
+    return True, force_ok, magnitude, speed, x, y
+
+
+@kernel
+def stop_torque(p, hold_x, hold_y, x, y, vx, vy, j11, j12, j21, j22):
+    """Return the hold torque J^T (K_h (X_hold - X) - B_h Xdot) (two scalars)."""
+    stiffness, damping = p[2], p[3]
+    fx = stiffness * (hold_x - x) - damping * vx
+    fy = stiffness * (hold_y - y) - damping * vy
+    return j11 * fx + j21 * fy, j12 * fx + j22 * fy

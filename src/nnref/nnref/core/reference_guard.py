@@ -28,17 +28,25 @@ holding; it recovers after ``recovery_steps`` consecutive fresh references when 
 from dataclasses import dataclass
 import math
 
+from nnref.core.kernel import kernel
 from nnref.core.schema import check, param
-from nnref.core.signals import ReferencePoint
+from nnref.core.signals import reference_tuple, ReferencePoint
 
-REJECTION_REASONS = ('frame', 'non_finite', 'workspace', 'limits', 'rate', 'offset', 'stale',
-                     'out_of_order', 'future', 'conflict', 'malformed')
 RECOVERY_MODES = ('auto', 'latch')
 CANDIDATES_PER_STEP = 4  # references kept for one lockstep step: the first and its fallbacks
 REJECTION_REASONS = ('malformed', 'frame', 'non_finite', 'workspace', 'limits', 'future',
                      'out_of_order', 'stale', 'conflict', 'rate', 'offset')
 """Why a reference is rejected: on arrival (``offer``; 'malformed' by the node that cannot
 read the message) or at use (``select``: 'rate', 'offset')."""
+ACCEPTED = -1
+"""What the check kernels return for a reference they accept (else an index of the above)."""
+(NON_FINITE, WORKSPACE, LIMITS, FUTURE, OUT_OF_ORDER, STALE, RATE,
+ OFFSET) = (REJECTION_REASONS.index(name) for name in (
+     'non_finite', 'workspace', 'limits', 'future', 'out_of_order', 'stale', 'rate', 'offset'))
+USE, NOTHING, REUSE, HOLD = range(4)
+"""What ``watchdog`` decides for a step: use the candidate, no reference yet, the last valid
+one as published (real time), or the last valid one as a stationary point."""
+NO_EVENT, LOST, RECOVERED = range(3)
 
 
 @dataclass(frozen=True)
@@ -106,11 +114,6 @@ class ReferenceGuardConfig:
                              f'{self.workspace_box}')
 
 
-def _finite(point):
-    return all(math.isfinite(v) for v in (point.x, point.y, point.vx, point.vy, point.ax,
-                                          point.ay))
-
-
 class ReferenceGuard:
     """Validates references on arrival and chooses the reference of every control step.
 
@@ -122,6 +125,7 @@ class ReferenceGuard:
     def __init__(self, config=ReferenceGuardConfig(), latest=False):
         """Start without any valid reference."""
         self.config = config
+        self.params = guard_params(config)
         self.latest = latest
         self.rejections = {}  # reason -> count, of the reasons that happened
         self.held = 0
@@ -165,24 +169,16 @@ class ReferenceGuard:
         c = self.config
         if frame_id != c.frame_id:
             return self.reject('frame')
-        if not _finite(point):
-            return self.reject('non_finite')
-        r_min, r_max = c.workspace_radius
-        x0, x1, y0, y1 = c.workspace_box
-        if not (r_min <= math.hypot(point.x, point.y) <= r_max and x0 <= point.x <= x1
-                and y0 <= point.y <= y1):
-            return self.reject('workspace')
-        if (math.hypot(point.vx, point.vy) > c.max_velocity
-                or math.hypot(point.ax, point.ay) > c.max_acceleration):
-            return self.reject('limits')
-        if k_now is not None and k > k_now + c.max_lead_steps:
-            return self.reject('future')
-        if self.latest:
-            if self.newest_step is not None and k <= self.newest_step:
-                return self.reject('out_of_order')
-            if k_now is not None and k < k_now - c.max_missed_steps:
-                return self.reject('stale')
-        else:
+        p = reference_tuple(point)
+        now = k_now is not None
+        code = arrival_reason(self.params, p, k, now, k_now if now else 0)
+        if code == ACCEPTED and self.latest:
+            newest = self.newest_step is not None
+            code = order_reason(self.params, k, now, k_now if now else 0, newest,
+                                self.newest_step if newest else 0)
+        if code != ACCEPTED:
+            return self.reject(REJECTION_REASONS[code])
+        if not self.latest:
             candidates = self._pending.get(k)
             if candidates:
                 if point in candidates:
@@ -194,11 +190,10 @@ class ReferenceGuard:
                 if k == self.last_valid_step and point == self._last_offered:
                     return None  # an answer to a re-published step
                 return self.reject('stale')
-        if self.last_valid is not None:
-            steps = max(1, k - self.last_valid_step)
-            if math.hypot(point.x - self.last_valid.x,
-                          point.y - self.last_valid.y) > c.max_step * steps:
-                return self.reject('rate')
+        last = self.last_valid
+        if last is not None and rate_exceeded(self.params, p[0], p[1], k, last.x, last.y,
+                                              self.last_valid_step):
+            return self.reject('rate')
         if self.latest:
             self._pending = {k: point}
         else:
@@ -211,25 +206,17 @@ class ReferenceGuard:
 
     def usable(self, k, tool=None):
         """Return True if an accepted reference of step k passes the checks at use (lockstep)."""
-        return any(self._unusable(k, point, tool) is None for point in self._pending.get(k, ()))
+        return any(self._unusable(k, point, tool) == ACCEPTED
+                   for point in self._pending.get(k, ()))
 
     def _unusable(self, k, point, tool):
-        """Return why ``point`` cannot be used at step k ('rate', 'offset'), or None.
-
-        The rate allowance is checked again here, from the step where the last valid
-        reference was used to the step of use k: a reference stamped ahead had the allowance
-        of its stamp's distance when it arrived, but is used after the references between.
-        """
-        c = self.config
-        if self.last_valid is not None:
-            steps = max(1, k - self._last_used)
-            if math.hypot(point.x - self.last_valid.x,
-                          point.y - self.last_valid.y) > c.max_step * steps:
-                return 'rate'
-        if tool is not None and not math.hypot(point.x - tool[0],
-                                               point.y - tool[1]) <= c.max_offset:
-            return 'offset'
-        return None
+        """Return why ``point`` cannot be used at step k (RATE, OFFSET), or ACCEPTED."""
+        last = self.last_valid
+        has_last, has_tool = last is not None, tool is not None
+        return use_reason(self.params, point.x, point.y, k, has_last,
+                          last.x if has_last else 0.0, last.y if has_last else 0.0,
+                          self._last_used if has_last else 0, has_tool,
+                          tool[0] if has_tool else 0.0, tool[1] if has_tool else 0.0)
 
     def select(self, k, tool=None):
         """Return the reference to use at step k (None until a first valid one arrived).
@@ -237,11 +224,10 @@ class ReferenceGuard:
         tool: the measured tool position (x, y); a candidate farther than ``max_offset`` from
         it is rejected ('offset') and counts as a miss.
 
-        Updates the watchdog; ``events`` then lists what changed: 'lost' when the fault
-        latches, 'recovered' when it clears.
+        Updates the watchdog (``watchdog``); ``events`` then lists what changed: 'lost' when
+        the fault latches, 'recovered' when it clears.
         """
         self.events = []
-        c = self.config
         if self.latest:
             candidates = ()
             if self._pending:
@@ -256,33 +242,121 @@ class ReferenceGuard:
         candidate = None
         for point in candidates:
             reason = self._unusable(k, point, tool)
-            if reason is None:
+            if reason == ACCEPTED:
                 candidate = point
                 break
-            self.reject(reason)
-        if candidate is not None:
-            self.missed = 0
-            if self.lost:
-                self.fresh += 1
-                if c.recovery == 'auto' and self.fresh >= c.recovery_steps:
-                    self.lost = False
-                    self.events.append('recovered')
-            if not self.lost:
-                self.last_valid, self.last_valid_step = candidate, step
-                self._last_used = k
-                self._last_offered = candidate
-                return candidate
-        else:
-            self.fresh = 0
-            self.missed += 1
-            if not self.lost and self.missed >= c.max_missed_steps:
-                self.lost, self.lost_step = True, k
-                self.lost_events += 1
-                self.events.append('lost')
-        if self.last_valid is None:
+            self.reject(REJECTION_REASONS[reason])
+        self.missed, self.fresh, self.lost, action, event = watchdog(
+            self.params, self.latest, candidate is not None, self.missed, self.fresh, self.lost,
+            self.last_valid is not None)
+        if event == LOST:
+            self.lost_step = k
+            self.lost_events += 1
+            self.events.append('lost')
+        elif event == RECOVERED:
+            self.events.append('recovered')
+        if action == USE:
+            self.last_valid, self.last_valid_step = candidate, step
+            self._last_used = k
+            self._last_offered = candidate
+            return candidate
+        if action == NOTHING:
             return None
-        if self.latest and not self.lost and 1 <= self.missed <= c.reuse_steps:
+        if action == REUSE:
             self.reused += 1
             return self.last_valid  # a late cycle: the last reference as it was published
         self.held += 1
         return ReferencePoint(x=self.last_valid.x, y=self.last_valid.y)
+
+
+def guard_params(c):
+    """Return the guard's kernel constants (a tuple of floats) of a ``ReferenceGuardConfig``."""
+    return (*(float(v) for v in c.workspace_radius + c.workspace_box),
+            float(c.max_velocity), float(c.max_acceleration), float(c.max_lead_steps),
+            float(c.max_missed_steps), float(c.max_step), float(c.max_offset),
+            1.0 if c.recovery == 'auto' else 0.0, float(c.recovery_steps),
+            float(c.reuse_steps))
+
+
+@kernel
+def arrival_reason(p, point, k, has_now, k_now):
+    """Return NON_FINITE, WORKSPACE, LIMITS, FUTURE or ACCEPTED for a reference stamped k.
+
+    point: (x, y, vx, vy, ax, ay); k_now: the newest step of the sensor data (if has_now).
+    """
+    x, y, vx, vy, ax, ay = point
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(vx) and math.isfinite(vy)
+            and math.isfinite(ax) and math.isfinite(ay)):
+        return NON_FINITE
+    if not (p[0] <= math.hypot(x, y) <= p[1] and p[2] <= x <= p[3] and p[4] <= y <= p[5]):
+        return WORKSPACE
+    if math.hypot(vx, vy) > p[6] or math.hypot(ax, ay) > p[7]:
+        return LIMITS
+    if has_now and k > k_now + p[8]:
+        return FUTURE
+    return ACCEPTED
+
+
+@kernel
+def order_reason(p, k, has_now, k_now, has_newest, newest):
+    """Return OUT_OF_ORDER, STALE or ACCEPTED for a reference stamped k (real time)."""
+    if has_newest and k <= newest:
+        return OUT_OF_ORDER
+    if has_now and k < k_now - p[9]:
+        return STALE
+    return ACCEPTED
+
+
+@kernel
+def rate_exceeded(p, x, y, k, last_x, last_y, since):
+    """Return True if (x, y) at step k is farther from the last valid one than max_step allows.
+
+    since: the step the allowance counts from (the allowance grows with the steps since).
+    """
+    steps = max(1, k - since)
+    return math.hypot(x - last_x, y - last_y) > p[10] * steps
+
+
+@kernel
+def use_reason(p, x, y, k, has_last, last_x, last_y, last_used, has_tool, tool_x, tool_y):
+    """Return RATE, OFFSET or ACCEPTED for a candidate at (x, y) used at step k.
+
+    The rate allowance is checked again here, from the step where the last valid reference
+    was used to the step of use k: a reference stamped ahead had the allowance of its stamp's
+    distance when it arrived, but is used after the references between.
+    """
+    if has_last and rate_exceeded(p, x, y, k, last_x, last_y, last_used):
+        return RATE
+    if has_tool and not math.hypot(x - tool_x, y - tool_y) <= p[11]:
+        return OFFSET
+    return ACCEPTED
+
+
+@kernel
+def watchdog(p, latest, found, missed, fresh, lost, has_last):
+    """Return (missed, fresh, lost, action, event) of one control step's watchdog.
+
+    found: a usable candidate arrived for this step; has_last: a valid reference was ever used.
+    action: USE, NOTHING, REUSE or HOLD; event: NO_EVENT, LOST or RECOVERED.
+    """
+    event = NO_EVENT
+    if found:
+        missed = 0
+        if lost:
+            fresh += 1
+            if p[12] != 0.0 and fresh >= p[13]:
+                lost = False
+                event = RECOVERED
+        if not lost:
+            return missed, fresh, lost, USE, event
+    else:
+        fresh = 0
+        missed += 1
+        if not lost and missed >= p[9]:
+            lost = True
+            event = LOST
+    if not has_last:
+        return missed, fresh, lost, NOTHING, event
+    if latest and not lost and 1 <= missed <= p[14]:
+        return missed, fresh, lost, REUSE, event
+    return missed, fresh, lost, HOLD, event

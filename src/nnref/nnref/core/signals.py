@@ -24,6 +24,11 @@ class ReferencePoint:
     ay: float = 0.0
 
 
+def reference_tuple(r):
+    """Return a ReferencePoint as the tuple (x, y, vx, vy, ax, ay) the kernels take."""
+    return (r.x, r.y, r.vx, r.vy, r.ax, r.ay)
+
+
 @dataclass(frozen=True)
 class Measurement:
     """What the robot's sensors report at one control step.

@@ -16,6 +16,11 @@ With a reference latency of d > 0 steps (``Scenario.latency``) the reference pro
 measurement and the task point of step k - d, and the controller takes the newest reference
 that has arrived (as in real-time mode, where the compensator answers a joint state after the
 controller has already used it).
+
+Two paths compute a run (``simulate(path=...)``): the objects above, step by step in Python
+(``ClosedLoop``: the reference, what the ROS nodes run), and the fast path, the same kernels
+compiled into one closed loop by numba (``nnref.core.fused``; docs/benchmarks.md). They give
+the same result (tests/core/test_core_fused.py).
 """
 
 from collections import deque
@@ -24,17 +29,18 @@ from typing import Optional
 
 import numpy as np
 
-from nnref.core.compensator import ReferenceCompensator
+from nnref.core.compensator import ReferenceCompensator, TRIPS
 from nnref.core.controller import ImpedanceController
-from nnref.core.plant import Plant
-from nnref.core.signals import ReferencePoint
+from nnref.core.plant import diverged, Plant
+from nnref.core.protective_stop import stop_reason
+from nnref.core.reference_guard import REJECTION_REASONS
+from nnref.core.signals import reference_tuple, ReferencePoint
 from nnref.core.supervisor import ControllerSupervisor
 from nnref.core.trajectory import TaskTrajectory
 
-
-def reference_array(r):
-    """Return a ReferencePoint as the array [x, y, vx, vy, ax, ay]."""
-    return (r.x, r.y, r.vx, r.vy, r.ax, r.ay)
+PATHS = ('auto', 'fused', 'python')
+"""How ``simulate`` runs: 'fused' (the compiled closed loop), 'python' (the objects), 'auto'
+(fused when it can: ``fused_unavailable``)."""
 
 
 @dataclass
@@ -100,6 +106,8 @@ class SimulationResult:
     contact: np.ndarray
     true_force: Optional[np.ndarray] = None
     outcome: Optional[RunOutcome] = None
+    path: str = ''
+    """How the run was computed: 'fused' or 'python' (``simulate``; '' for a graph run)."""
 
     WIDTHS = {'t': 1, 'q': 2, 'qd': 2, 'force': 2, 'tool': 2, 'desired': 6, 'reference': 6,
               'desired_force': 1, 'tau': 2, 'phi': 2, 'contact': 1, 'true_force': 2}
@@ -118,22 +126,21 @@ class SimulationResult:
         return cls(**series, **extra)
 
 
-SERIES = tuple(f.name for f in fields(SimulationResult) if f.name != 'outcome')
+SERIES = tuple(f.name for f in fields(SimulationResult) if f.name not in ('outcome', 'path'))
 
 
 class ClosedLoop:
     """The objects of one scenario wired in the lockstep order above."""
 
-    def __init__(self, scenario, reference_fault=None, plant_kernel='auto'):
+    def __init__(self, scenario, reference_fault=None):
         """Instantiate plant, task, controller and (optional) compensator of ``scenario``.
 
         reference_fault: optional fault injection ``f(k, reference)`` returning what reaches
         the controller at step k: a ReferencePoint, None (nothing arrives) or a
         (frame_id, ReferencePoint) pair.
-        plant_kernel: the plant's integrator, 'auto', 'c' or 'python' (see ``Plant``).
         """
         self.scenario = scenario
-        self.plant = Plant(scenario.plant, kernel=plant_kernel)
+        self.plant = Plant(scenario.plant)
         self.task = TaskTrajectory(scenario.task)
         self.controller = ImpedanceController(scenario.controller)
         self.supervisor = ControllerSupervisor(scenario.controller, self.controller,
@@ -175,14 +182,51 @@ class ClosedLoop:
         return m, desired, used if used is not None else ReferencePoint(0.0, 0.0), f_d, tau
 
 
-def simulate(scenario, duration=5.0, plant_kernel='auto'):
-    """Run ``scenario`` for ``duration`` seconds of sim time and return a SimulationResult."""
-    loop = ClosedLoop(scenario, plant_kernel=plant_kernel)
+def fused_unavailable(scenario):
+    """Return why ``scenario`` cannot run on the fused path, or None when it can."""
+    try:
+        import numba  # noqa: F401 - only to know whether the fast path can be compiled
+    except ImportError:
+        return 'numba is not installed'
+    comp = scenario.compensator
+    if comp is not None:
+        from nnref.core.laws.registry import LAWS
+        if LAWS[comp.method].KERNEL is None:
+            return f'the law {comp.method!r} has no kernel (laws.base: KERNEL)'
+        if comp.envelope.fallback == 'last_good':
+            return "the envelope's fallback 'last_good' restores saved states (object path)"
+    return None
+
+
+def simulate(scenario, duration=5.0, path='auto'):
+    """Run ``scenario`` for ``duration`` seconds of sim time and return a SimulationResult.
+
+    path: 'auto' (the fused path when ``fused_unavailable`` finds nothing against it, else the
+    objects), 'fused' (ValueError saying why when it cannot) or 'python'; the result's
+    ``path`` says which ran.
+    """
+    if path not in PATHS:
+        raise ValueError(f'path must be one of {PATHS}, got {path!r}')
+    why = fused_unavailable(scenario) if path != 'python' else 'python requested'
+    if path == 'fused' and why is not None:
+        raise ValueError(f'no fused path for this scenario: {why}')
     n = int(round(duration / scenario.plant.period))
+    loop = ClosedLoop(scenario)
+    if why is None:
+        rows, outcome = _run_fused(loop, n)
+    else:
+        rows, outcome = _run_objects(loop, n)
+    result = SimulationResult.from_rows(rows, SERIES, outcome=outcome,
+                                        path='fused' if why is None else 'python')
+    _contacts(result, scenario.controller.contact_threshold)
+    return result
+
+
+def _run_objects(loop, n):
+    """Run the objects of ``loop`` for n steps; return (rows, outcome without contacts)."""
     kinematics = loop.plant.arm.kinematics
-    threshold = scenario.controller.contact_threshold
     outcome = RunOutcome()
-    trips, in_contact = 0, False
+    trips = 0
     rows = []
     for k in range(n):
         true_force = loop.plant.true_contact_force()
@@ -196,18 +240,22 @@ def simulate(scenario, duration=5.0, plant_kernel='auto'):
                 trips = loop.compensator.guard.trip_count
                 outcome.divergence_trips.append(m.t)
             if k % HEALTH_EVERY == 0:
-                outcome.max_health = max(outcome.max_health, loop.compensator.health())
-        touching = true_force[0] > threshold
-        if touching and outcome.first_contact is None:
-            outcome.first_contact = m.t
-        elif in_contact and not touching:
-            outcome.contact_losses += 1
-        in_contact = touching
-        rows.append((m.t, *m.q, *m.qd, *m.force, x, y, *reference_array(desired),
-                     *reference_array(reference), f_d, *tau, *phi,
+                health = loop.compensator.health()
+                if health > outcome.max_health:
+                    outcome.max_health = health
+        rows.append((m.t, *m.q, *m.qd, *m.force, x, y, *reference_tuple(desired),
+                     *reference_tuple(reference), f_d, *tau, *phi,
                      float(loop.controller.in_contact), *true_force))
     _summarize(loop, outcome)
-    return SimulationResult.from_rows(rows, SERIES, outcome=outcome)
+    return rows, outcome
+
+
+def _contacts(result, threshold):
+    """Set the outcome's first contact and contact losses from the true contact force."""
+    touching = result.true_force[:, 0] > threshold
+    if touching.any():
+        result.outcome.first_contact = float(result.t[np.argmax(touching)])
+    result.outcome.contact_losses = int(np.count_nonzero(touching[:-1] & ~touching[1:]))
 
 
 def _summarize(loop, outcome):
@@ -225,4 +273,65 @@ def _summarize(loop, outcome):
         outcome.corrections_clamped = comp.envelope.clamped
         outcome.correction_rate_clamped = comp.envelope.rate_clamped
         outcome.final_health = comp.health()
-        outcome.max_health = max(outcome.max_health, outcome.final_health)
+        if outcome.final_health > outcome.max_health:
+            outcome.max_health = outcome.final_health
+
+
+def _run_fused(loop, n):
+    """Run ``loop``'s scenario for n steps on the fused path; return (rows, outcome)."""
+    from nnref.core import fused  # numba: imported only here
+    sc, plant, sup = loop.scenario, loop.plant, loop.supervisor
+    period = sc.plant.period
+    sensor = sc.plant.sensor
+    noise = (plant._rng.normal(0.0, sensor.force_noise_std, (n, 2))
+             if sensor.force_noise_std > 0.0 else np.zeros((n, 2)))
+    comp = loop.compensator
+    if comp is not None:
+        method, c = comp.config.method, comp.config
+        law_p, law_st = comp.law.kernel_data()
+        e = c.envelope
+        env = (*e.max_correction, *e.max_rate, float(e.saturation_window),
+               1.0 if e.fallback == 'relearn' else 0.0, float(e.max_relearns),
+               float(e.relearn_scale), float(e.relearn_delay), float(e.max_health),
+               float(e.saturation_limit))
+        comp_p = (*comp.params, c.mode != 'off')
+        velocity = comp.law.velocity_channel
+    else:
+        method, law_p, law_st, env = '', (0.0,), (np.zeros(1),), (0.0, 0.0, 0.0, 0.0, 1.0) + (
+            0.0,) * 6
+        comp_p, velocity = (0.4, 0.4, 0.0, period, False, False), True
+    rows = np.empty((n, fused.COLUMNS))
+    counters = np.zeros(fused.N_COUNTERS)
+    counters[fused.C_DIVERGED_STEP] = -1.0
+    trip_times = np.zeros(n)
+    safety = sc.controller.safety
+    n_trips = fused.for_method(method)(
+        n, period, plant.model, plant._h, plant._substeps, plant.state, plant._sensor,
+        noise, loop.task.params, comp is not None, comp_p, velocity, env, law_p, law_st,
+        sup.guard.params, sup.guard.latest, safety.reference.frame_id == 'base_link',
+        sc.latency, float(safety.max_desired_force), loop.controller.params, sup.stop.params,
+        HEALTH_EVERY, rows, counters, trip_times)
+    if counters[fused.C_DIVERGED_STEP] >= 0:
+        raise ValueError(diverged(counters[fused.C_DIVERGED_STEP] * period))
+    outcome = RunOutcome(
+        divergence_trips=[float(t) for t in trip_times[:n_trips]],
+        rejections={reason: int(counters[fused.C_REJECTIONS + i])
+                    for i, reason in enumerate(REJECTION_REASONS)
+                    if counters[fused.C_REJECTIONS + i]},
+        references_held=int(counters[fused.C_HELD]),
+        reference_lost_events=int(counters[fused.C_LOST_EVENTS]),
+        torque_saturations=int(counters[fused.C_SATURATIONS]))
+    if counters[fused.C_STOP_STEPS]:
+        outcome.stopped_at = int(counters[fused.C_LATCH_STEP]) * period
+        outcome.stop_reason = stop_reason(safety.stop, counters[fused.C_FORCE_OK] != 0.0,
+                                          counters[fused.C_MAGNITUDE], counters[fused.C_SPEED])
+    if comp is not None:
+        if n_trips:
+            outcome.divergence_reason = TRIPS[int(counters[fused.C_TRIP_REASON])]
+        outcome.corrections_clamped = int(counters[fused.C_CLAMPED])
+        outcome.correction_rate_clamped = int(counters[fused.C_RATE_CLAMPED])
+        outcome.max_health = float(counters[fused.C_MAX_HEALTH])
+        outcome.final_health = float(counters[fused.C_FINAL_HEALTH])
+        if outcome.final_health > outcome.max_health:
+            outcome.max_health = outcome.final_health
+    return rows, outcome

@@ -11,10 +11,12 @@ untouched: the torque is exactly ``ImpedanceController.compute`` of the given re
 from dataclasses import dataclass
 import math
 
+from nnref.core.kernel import kernel
 from nnref.core.model import TwoLinkArm
 from nnref.core.protective_stop import ProtectiveStop, ProtectiveStopConfig
 from nnref.core.reference_guard import ReferenceGuard, ReferenceGuardConfig
 from nnref.core.schema import check, param, section
+from nnref.core.signals import reference_tuple
 
 
 @dataclass(frozen=True)
@@ -36,10 +38,17 @@ class SafetyConfig:
         check(self)
 
 
-def saturate(tau, limits):
-    """Return tau clamped to +-limits per joint [N·m]; a non-finite torque becomes 0."""
-    return tuple(min(lim, max(-lim, t)) if math.isfinite(t) else 0.0
-                 for t, lim in zip(tau, limits))
+@kernel
+def saturate(tau1, tau2, limit1, limit2):
+    """Return (tau1, tau2) clamped to +-limits per joint [N·m]; a non-finite torque becomes 0."""
+    return (min(limit1, max(-limit1, tau1)) if math.isfinite(tau1) else 0.0,
+            min(limit2, max(-limit2, tau2)) if math.isfinite(tau2) else 0.0)
+
+
+@kernel
+def valid_target(max_desired_force, desired_force):
+    """Return True if ``desired_force`` [N] is finite and within [0, max_desired_force]."""
+    return math.isfinite(desired_force) and 0.0 <= desired_force <= max_desired_force
 
 
 class ControllerSupervisor:
@@ -53,6 +62,9 @@ class ControllerSupervisor:
         safety = config.safety
         self.config = config
         self.law = law
+        # The kernel of a step: beside the law (controller.py imports this module).
+        from nnref.core.controller import protected_torque
+        self._torque = protected_torque
         self.guard = ReferenceGuard(safety.reference, latest=latest)
         self.stop = ProtectiveStop(safety.stop)
         self._kin = TwoLinkArm(config.model.rigid_body)
@@ -70,8 +82,7 @@ class ControllerSupervisor:
 
     def valid_target(self, desired_force):
         """Return True if ``desired_force`` [N] is finite and within [0, max_desired_force]."""
-        return (math.isfinite(desired_force)
-                and 0.0 <= desired_force <= self.config.safety.max_desired_force)
+        return valid_target(self.config.safety.max_desired_force, desired_force)
 
     def target(self, desired_force):
         """Return the desired force to use: ``desired_force`` if valid, else the last one."""
@@ -121,26 +132,29 @@ class ControllerSupervisor:
             # computed, so no reference is taken and no miss counted.
             self.events = []
             return None
-        x, y, j11, j12, j21, j22 = self._kin.kinematics(q[0], q[1])
+        x, y = self._kin.kinematics(q[0], q[1])[:2]
         reference = self.guard.select(k, tool=(x, y))
         self.events = list(self.guard.events)
         if reference is None:
             return None
         self.reference = reference
-        velocity = (j11 * qd[0] + j12 * qd[1], j21 * qd[0] + j22 * qd[1])
-        if self.stop.check(k, force, (x, y), velocity):
+        stop, law = self.stop, self.law
+        hold = stop.hold or (0.0, 0.0)
+        (tau1, tau2, in_contact, saturated, latch_now, force_ok, magnitude, speed, hold_x,
+         hold_y) = self._torque(law.params, stop.params, stop.latched, hold[0], hold[1], q[0],
+                                q[1], qd[0], qd[1], force[0], force[1],
+                                reference_tuple(reference), target)
+        if latch_now:
+            stop.latch(k, force_ok, magnitude, speed, (hold_x, hold_y))
             self.events.append('stopped')
-        if self.stop.latched:
+        law.in_contact = in_contact
+        if stop.latched:
             self.counters['protective_stop_steps'] += 1
-            raw = self.stop.torque((x, y), velocity, (j11, j12, j21, j22))
-            tau = saturate(raw, self.config.torque_limit)
-            self.law.in_contact = force[0] > self.config.contact_threshold
-            saturated = tau != raw
         else:
-            tau = self.law.compute(q, qd, force, reference, target)
-            saturated = self.law.saturated
+            law.saturated = saturated
         if saturated:
             self.counters['torque_saturations'] += 1
+        tau = (tau1, tau2)
         if not all(math.isfinite(t) for t in tau):  # cannot happen: saturate() replaces them
             self.counters['torque_non_finite'] += 1
             tau = (0.0, 0.0)

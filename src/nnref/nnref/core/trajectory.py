@@ -3,6 +3,7 @@
 from dataclasses import dataclass
 import math
 
+from nnref.core.kernel import kernel
 from nnref.core.schema import check, param
 from nnref.core.signals import ReferencePoint
 
@@ -52,36 +53,53 @@ class TaskConfig:
 
 
 class TaskTrajectory:
-    """Samples the desired trajectory X_d / X'_e and F_d at any time."""
+    """Samples the desired trajectory X_d / X'_e and F_d at any time (``task_sample``)."""
 
     def __init__(self, config=TaskConfig()):
         """Store the task configuration."""
         self.config = config
-        self._omega = 2.0 * math.pi * config.frequency
+        self.params = task_params(config)
 
     def sample(self, t):
         """Return the desired ``ReferencePoint`` at time t [s]."""
-        c = self.config
-        x0, y0 = c.start
-        dx = c.environment_estimate - x0
-        tau = min(max(t / c.approach_duration, 0.0), 1.0)
-        inv_t = 1.0 / c.approach_duration
-        s = tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
-        ds = 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) * inv_t
-        dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) * inv_t * inv_t
-        w = self._omega
-        sin_wt, cos_wt = math.sin(w * t), math.cos(w * t)
-        return ReferencePoint(
-            x=x0 + dx * s, y=y0 + c.amplitude * sin_wt,
-            vx=dx * ds, vy=c.amplitude * w * cos_wt,
-            ax=dx * dds, ay=-c.amplitude * w * w * sin_wt)
+        return ReferencePoint(*task_sample(self.params, t))
 
     def desired_force(self, t):
         """Return F_d along x [N] at time t (see ``TaskConfig`` for the profiles)."""
-        c = self.config
-        if c.force_profile == 'constant' or t < c.force_change_time:
-            return c.desired_force
-        elapsed = (t - c.force_change_time) / c.force_change_duration
-        if c.force_profile == 'steps':
-            return c.desired_force + (c.force_change if int(elapsed) % 2 == 0 else 0.0)
-        return c.desired_force + c.force_change * min(elapsed, 1.0)
+        return desired_force(self.params, t)
+
+
+def task_params(c):
+    """Return the task's kernel constants (a tuple of floats) of a ``TaskConfig``."""
+    x0, y0 = c.start
+    return (float(x0), float(y0), float(c.environment_estimate), float(c.approach_duration),
+            float(c.amplitude), 2.0 * math.pi * c.frequency, float(c.desired_force),
+            float(FORCE_PROFILES.index(c.force_profile)), float(c.force_change),
+            float(c.force_change_time), float(c.force_change_duration))
+
+
+@kernel
+def task_sample(p, t):
+    """Return the desired reference (x, y, vx, vy, ax, ay) at time t [s] (``TaskConfig``)."""
+    x0, y0, estimate, approach, amplitude, w = p[0], p[1], p[2], p[3], p[4], p[5]
+    dx = estimate - x0
+    tau = min(max(t / approach, 0.0), 1.0)
+    inv_t = 1.0 / approach
+    s = tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
+    ds = 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) * inv_t
+    dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) * inv_t * inv_t
+    sin_wt, cos_wt = math.sin(w * t), math.cos(w * t)
+    return (x0 + dx * s, y0 + amplitude * sin_wt, dx * ds, amplitude * w * cos_wt, dx * dds,
+            -amplitude * w * w * sin_wt)
+
+
+@kernel
+def desired_force(p, t):
+    """Return F_d along x [N] at time t (the profiles of ``TaskConfig``)."""
+    force, profile, change, change_time, change_duration = p[6], p[7], p[8], p[9], p[10]
+    if profile == 0.0 or t < change_time:
+        return force
+    elapsed = (t - change_time) / change_duration
+    if profile == 1.0:
+        return force + (change if int(elapsed) % 2 == 0 else 0.0)
+    return force + change * min(elapsed, 1.0)

@@ -3,6 +3,7 @@
 from dataclasses import dataclass
 import math
 
+from nnref.core.kernel import kernel
 from nnref.core.schema import check, param
 
 PROFILES = ('flat', 'sloped', 'sinusoidal')
@@ -51,34 +52,47 @@ class Wall:
             raise ValueError(f"Wall.amplitude = {self.amplitude} needs profile 'sinusoidal' "
                              f'(got {self.profile!r})')
 
+    def kernel_params(self):
+        """Return (index in PROFILES, position, stiffness, slope, amplitude, wavelength)."""
+        return (float(PROFILES.index(self.profile)), float(self.position), float(self.stiffness),
+                float(self.slope), float(self.amplitude), float(self.wavelength))
+
     def surface(self, y):
         """Return (s(y), s'(y)): the wall's x position and its slope at height y."""
-        if self.profile == 'flat':
-            return self.position, 0.0
-        if self.profile == 'sloped':
-            return self.position + self.slope * y, self.slope
-        k = 2.0 * math.pi / self.wavelength
-        return (self.position + self.amplitude * math.sin(k * y),
-                self.amplitude * k * math.cos(k * y))
+        return surface(self.kernel_params(), y)
 
     def contact_force(self, x, y):
-        """Return the force (F_x, F_y) [N] the tool at (x, y) exerts on the wall.
-
-        The contact law, written once: the plant's dynamics call it, and its compiled twin is
-        ``contact_force`` in ``_rk4.c`` (the same operations in the same order).
-        """
-        s, ds = self.surface(y)
-        gap = x - s
-        if gap <= 0.0:
-            return 0.0, 0.0
-        if ds == 0.0:
-            return self.stiffness * gap, 0.0
-        inv_norm2 = 1.0 / (1.0 + ds * ds)
-        magnitude = self.stiffness * gap * inv_norm2  # K_e * d / |(1, -s')|
-        return magnitude, -magnitude * ds
+        """Return the force (F_x, F_y) [N] the tool at (x, y) exerts on the wall."""
+        return contact_force(self.kernel_params(), x, y)
 
     def potential_energy(self, x, y):
         """Return the elastic energy K_e d^2 / 2 stored in the wall [J] (flat and sloped)."""
         s, ds = self.surface(y)
         gap = max(0.0, x - s)
         return 0.5 * self.stiffness * gap * gap / (1.0 + ds * ds)
+
+
+@kernel
+def surface(w, y):
+    """Return (s(y), s'(y)) of the wall ``w`` (``Wall.kernel_params``) at height y."""
+    profile, position, _, slope, amplitude, wavelength = w
+    if profile == 0.0:
+        return position, 0.0
+    if profile == 1.0:
+        return position + slope * y, slope
+    k = 2.0 * math.pi / wavelength
+    return position + amplitude * math.sin(k * y), amplitude * k * math.cos(k * y)
+
+
+@kernel
+def contact_force(w, x, y):
+    """Return F_e (F_x, F_y) [N] of the tool at (x, y) on the wall ``w``: the contact law, once."""
+    s, ds = surface(w, y)
+    gap = x - s
+    if gap <= 0.0:
+        return 0.0, 0.0
+    if ds == 0.0:
+        return w[2] * gap, 0.0
+    inv_norm2 = 1.0 / (1.0 + ds * ds)
+    magnitude = w[2] * gap * inv_norm2  # K_e * d / |(1, -s')|
+    return magnitude, -magnitude * ds

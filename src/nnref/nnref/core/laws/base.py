@@ -31,11 +31,25 @@ contact switch); with False as eq. (10) prints it: the position [m] in free spac
 A new law of nnref is one module in this package plus one line in ``registry.BUILTIN``; a law
 of another package registers through the entry-point group ``nnref.laws`` (README, "Write your
 own law").
+
+The fast path. A law whose class sets ``KERNEL`` (a ``LawKernel`` of three ``@kernel``
+functions, ``nnref.core.kernel``) and ``kernel_data()`` runs inside the compiled closed loop
+of ``simulate`` (``nnref.core.fused``); its object methods call the same kernels as plain
+Python, so the law is written once. The kernels take ``p`` (a tuple of floats: the law's
+constants), ``st`` (the law's state: a namedtuple of float containers, changed in place) and
+the sample as ``sample_tuple`` gives it (15 floats, indices ``T`` ... ``CONTACT`` below):
+``step(p, st, s, learn) -> (phi_p, phi_f)``, ``health(p, st) -> float``,
+``reset(p, st, scale)`` (back to the initial state with the gain scale). A law without
+``KERNEL`` runs on the object path (docs/benchmarks.md, "The fast path").
 """
 
 import abc
 import math
-from typing import NamedTuple
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from nnref.core.kernel import kernel
 
 
 class Sample(NamedTuple):
@@ -59,6 +73,43 @@ class Sample(NamedTuple):
     contact: bool
 
 
+T, K, RX, RY, RVX, RVY, RAX, RAY, X, Y, VX, VY, FX, FD, CONTACT = range(15)
+"""Indices of a sample tuple (``sample_tuple``): t, k, the raw reference (x, y, vx, vy, ax,
+ay), the measured x, y, vx, vy, fx, the desired force and contact (1.0 or 0.0)."""
+
+
+def sample_tuple(sample):
+    """Return a ``Sample`` as the tuple of 15 floats the law kernels take."""
+    r = sample.raw
+    return (sample.t, float(sample.k), r.x, r.y, r.vx, r.vy, r.ax, r.ay, sample.x, sample.y,
+            sample.vx, sample.vy, sample.fx, sample.f_d, 1.0 if sample.contact else 0.0)
+
+
+class LawKernel(NamedTuple):
+    """The kernels of a law on the fast path (module docstring)."""
+
+    step: Callable
+    health: Callable
+    reset: Callable
+
+
+def arrays(state):
+    """Return a law state (a namedtuple of lists, nested ones too) with float64 arrays."""
+    return type(state)(*(arrays(v) if isinstance(v, tuple) else np.array(v, dtype=np.float64)
+                         for v in state))
+
+
+def gains_tuple(gains):
+    """Return the controller's published ``ImpedanceGains`` as the tuple ``residuals`` takes.
+
+    (position_mass, position_damping, position_stiffness, force_mass, force_damping,
+    free_space_stiffness).
+    """
+    g = gains
+    return (float(g.position_mass), float(g.position_damping), float(g.position_stiffness),
+            float(g.force_mass), float(g.force_damping), float(g.free_space_stiffness))
+
+
 STATELESS_FORMAT = 'nnref-stateless-1'
 
 
@@ -67,6 +118,8 @@ class Law(abc.ABC):
 
     SECTIONS = {}
     """{section name: configuration class} of ``CompensatorConfig`` this law reads."""
+    KERNEL = None
+    """The law's ``LawKernel`` (the fast path), or None: the law runs on the object path."""
     velocity_channel = True
     """phi_f is a velocity offset of the x reference everywhere (False: eq. 10's switch)."""
 
@@ -95,6 +148,10 @@ class Law(abc.ABC):
     def reset(self, scale=1.0):
         """Start again from the initial state with the gain scale ``scale``."""
         self.__init__(self.config, scale)
+
+    def kernel_data(self):
+        """Return (p, st) for ``KERNEL``: the constants and a copy of the state as arrays."""
+        raise NotImplementedError(f'{type(self).__name__} has no kernel')
 
 
 def check_format(state, expected, keys):
@@ -135,6 +192,15 @@ def numbers(value, shape, where):
 def impedance_residuals(prev, now, gains, period):
     """Return (r_p, r_f) [m/s^2]: the residuals of eq. (10)'s law over the step prev -> now.
 
+    prev, now: ``Sample``; gains: ``ImpedanceGains``; ``residuals`` is the kernel.
+    """
+    return residuals(sample_tuple(prev), sample_tuple(now), gains_tuple(gains), period)
+
+
+@kernel
+def residuals(prev, now, g, period):
+    """Return (r_p, r_f) [m/s^2]: the residuals of eq. (10)'s law over the step prev -> now.
+
     r_p = eps_dd + (B eps_dot + K eps) / M                 (eq. 18, y)
     r_f = E_dd + (F_d - F_e + B E_dot) / m                 (eq. 15, x, contact)
     r_f = E_dd + (F_d + B E_dot + K E) / m                 (eq. 21, x, free space)
@@ -142,16 +208,17 @@ def impedance_residuals(prev, now, gains, period):
     (now - prev) / period; the branch is the one the controller used at ``prev``. With the
     correction phi applied at ``prev``, r = M D-hat*^-1 Delta F / M - (gain) phi: the part of
     the controller's acceleration command that the robot did not realize (eqs. 14-18), an
-    estimate of the uncertainty one step late.
+    estimate of the uncertainty one step late. prev, now: sample tuples; g: ``gains_tuple``.
     """
-    g, r = gains, prev.raw
-    ax, ay = (now.vx - prev.vx) / period, (now.vy - prev.vy) / period
-    r_p = (r.ay - ay) + (g.position_damping * (r.vy - prev.vy)
-                         + g.position_stiffness * (r.y - prev.y)) / g.position_mass
-    if prev.contact:
-        r_f = (r.ax - ax) + (prev.f_d - prev.fx + g.force_damping * (r.vx - prev.vx)) / \
-            g.force_mass
+    position_mass, position_damping, position_stiffness = g[0], g[1], g[2]
+    force_mass, force_damping, free_space_stiffness = g[3], g[4], g[5]
+    ax, ay = (now[VX] - prev[VX]) / period, (now[VY] - prev[VY]) / period
+    r_p = (prev[RAY] - ay) + (position_damping * (prev[RVY] - prev[VY])
+                              + position_stiffness * (prev[RY] - prev[Y])) / position_mass
+    if prev[CONTACT] != 0.0:
+        r_f = (prev[RAX] - ax) + (prev[FD] - prev[FX] + force_damping
+                                  * (prev[RVX] - prev[VX])) / force_mass
     else:
-        r_f = (r.ax - ax) + (prev.f_d + g.force_damping * (r.vx - prev.vx)
-                             + g.free_space_stiffness * (r.x - prev.x)) / g.force_mass
+        r_f = (prev[RAX] - ax) + (prev[FD] + force_damping * (prev[RVX] - prev[VX])
+                                  + free_space_stiffness * (prev[RX] - prev[X])) / force_mass
     return r_p, r_f

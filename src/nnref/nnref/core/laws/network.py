@@ -22,12 +22,36 @@ Beyond the paper (docs/paper_map.md measures each part):
 The input features of both network laws (``network_inputs``, ``InputScaling``) are here.
 """
 
+from collections import namedtuple
 from dataclasses import dataclass
 import math
 import random
 
-from nnref.core.laws.base import impedance_residuals, Law
-from nnref.core.network import NetworkConfig, NeuralNetwork
+from nnref.core.kernel import kernel
+from nnref.core.laws.base import (
+    arrays,
+    CONTACT,
+    FD,
+    FX,
+    gains_tuple,
+    Law,
+    LawKernel,
+    RAY,
+    residuals,
+    RVY,
+    RY,
+    sample_tuple,
+    VY,
+    Y,
+)
+from nnref.core.network import (
+    forward,
+    momentum_step,
+    NetworkConfig,
+    NeuralNetwork,
+    nlms_steps,
+    weight_norm,
+)
 from nnref.core.schema import check, param
 
 
@@ -100,14 +124,104 @@ def network_inputs(sample, scaling, direction_scale=None):
     u = [y_d, yd_d, ydd_d, F_d - F_e, eps, eps_dot] scaled; with ``direction_scale`` the
     direction of travel tanh(yd_d / direction_scale) is appended (nnref's law).
     """
-    s, r = scaling, sample.raw
-    u = [r.y / s.position, r.vy / s.velocity, r.ay / s.acceleration,
-         (sample.f_d - sample.fx) / s.force, (r.y - sample.y) / s.error,
-         (r.vy - sample.vy) / s.error_rate]
-    if direction_scale is not None:
-        u.append(math.tanh(r.vy / direction_scale))
+    u = [0.0] * (6 if direction_scale is None else 7)
+    fill_inputs(u, sample_tuple(sample), scaling_tuple(scaling),
+                1.0 if direction_scale is None else direction_scale)
     return u
 
+
+def scaling_tuple(s):
+    """Return the ``InputScaling`` as the tuple ``fill_inputs`` takes."""
+    return (float(s.position), float(s.velocity), float(s.acceleration), float(s.force),
+            float(s.error), float(s.error_rate))
+
+
+@kernel
+def fill_inputs(u, s, scaling, direction_scale):
+    """Write the network input of the sample tuple s into u (6 or 7 long: ``network_inputs``)."""
+    position, velocity, acceleration, force, error, error_rate = scaling
+    u[0] = s[RY] / position
+    u[1] = s[RVY] / velocity
+    u[2] = s[RAY] / acceleration
+    u[3] = (s[FD] - s[FX]) / force
+    u[4] = (s[RY] - s[Y]) / error
+    u[5] = (s[RVY] - s[VY]) / error_rate
+    if len(u) > 6:
+        u[6] = math.tanh(s[RVY] / direction_scale)
+
+
+NnrefState = namedtuple('NnrefState', 'net u prev misc w1')
+"""The state of nnref's law for its kernels: the network (``NetworkData``), its input, the
+previous sample (a sample tuple), misc (``MISC``) and W1's initial random features."""
+MISC = ('has_previous', 'force_output', 'theta_p', 'theta_f', 'scale', 'signal_p', 'signal_f')
+HAS_PREVIOUS, FORCE_OUTPUT, THETA_P, THETA_F, SCALE, SIGNAL_P, SIGNAL_F = range(len(MISC))
+
+
+def nnref_params(config):
+    """Return the constants of nnref's law (``nnref_step``) from a ``CompensatorConfig``."""
+    lc = config.learning
+    return (*lc.tracker_gains, lc.tracker_leak, *lc.map_rates, lc.force_rate,
+            lc.normalization, lc.direction_scale, 1.0 if lc.free_space_learning else 0.0,
+            config.period, gains_tuple(config.gains), scaling_tuple(config.scaling))
+
+
+@kernel
+def nnref_step(p, st, s, learn):
+    """Learn from the previous step's residuals if ``learn``; return phi of this step.
+
+    The kernel of ``NnrefLaw.step`` (module docstring); p: ``nnref_params``; st:
+    ``NnrefState``; s: the sample tuple.
+    """
+    gain_p, gain_f, leak, rate_p, rate_f, rate_force = p[0], p[1], p[2], p[3], p[4], p[5]
+    eps, direction_scale, free_space_learning, period, g, scaling = (p[6], p[7], p[8], p[9],
+                                                                    p[10], p[11])
+    net, prev, misc = st.net, st.prev, st.misc
+    scale = misc[SCALE]
+    if learn and misc[HAS_PREVIOUS] != 0.0 and net.flags[0] != 0.0:
+        r_p, r_f = residuals(prev, s, g, period)
+        if prev[CONTACT] == 0.0 and free_space_learning == 0.0:
+            r_f = 0.0
+        k_p = g[2] / g[0]
+        k_f = g[4] / g[3]
+        r_f += k_f * misc[FORCE_OUTPUT]  # the force-tracking output is not the tracker's
+        misc[SIGNAL_P], misc[SIGNAL_F] = r_p, r_f
+        keep = 1.0 - leak
+        theta_p, theta_f = misc[THETA_P], misc[THETA_F]
+        misc[THETA_P] = keep * theta_p + (scale * gain_p) * r_p
+        misc[THETA_F] = keep * theta_f + (scale * gain_f) * r_f
+        force_error = (prev[FD] - prev[FX]) / g[4] if prev[CONTACT] != 0.0 else 0.0
+        nlms_steps(net, (theta_p + r_p / k_p, theta_f + r_f / k_f, force_error),
+                   (scale * rate_p, scale * rate_f, scale * rate_force), eps)
+        momentum_step(net, 0.0)
+    fill_inputs(st.u, s, scaling, direction_scale)
+    forward(net, st.u)
+    force_output = net.phi[2] if s[CONTACT] != 0.0 else 0.0
+    for i in range(len(prev)):
+        prev[i] = s[i]
+    misc[HAS_PREVIOUS], misc[FORCE_OUTPUT] = 1.0, force_output
+    return net.phi[0] + misc[THETA_P], net.phi[1] + misc[THETA_F] + force_output
+
+
+@kernel
+def nnref_health(p, st):
+    """Return the Frobenius norm of the network's weights."""
+    return weight_norm(st.net.w1, st.net.w2)
+
+
+@kernel
+def nnref_reset(p, st, scale):
+    """Return to the initial state (W1 the initial features, the rest zero), gains x scale."""
+    net = st.net
+    for i in range(len(net.w1)):
+        for k in range(len(net.w1[i])):
+            net.w1[i][k], net.dw1[i][k] = st.w1[i][k], 0.0
+    for j in range(len(net.w2)):
+        for i in range(len(net.w2[j])):
+            net.w2[j][i], net.dw2[j][i] = 0.0, 0.0
+    net.flags[0] = 0.0
+    for i in range(len(st.misc)):
+        st.misc[i] = 0.0
+    st.misc[SCALE] = scale
 
 
 class NnrefLaw(Law):
@@ -115,6 +229,7 @@ class NnrefLaw(Law):
 
     SECTIONS = {'network': NetworkConfig, 'learning': LearningConfig, 'scaling': InputScaling}
     velocity_channel = True
+    KERNEL = LawKernel(nnref_step, nnref_health, nnref_reset)
 
     def __init__(self, config, scale=1.0):
         """Create the network (7 inputs, 3 outputs): W1 random features, W2 zero.
@@ -122,9 +237,6 @@ class NnrefLaw(Law):
         scale multiplies the trackers' gains and the network's rates (a 'relearn' fallback).
         """
         super().__init__(config, scale)
-        lc = config.learning
-        self._tracker_gains = tuple(scale * g for g in lc.tracker_gains)
-        self._rates = tuple(scale * r for r in lc.map_rates + (lc.force_rate,))
         lc, nc = config.learning, config.network
         self.network = NeuralNetwork(type(nc)(hidden=nc.hidden, learning_rates=(0.0,) * 3,
                                               momentum=0.0, init_scale=0.0, seed=nc.seed,
@@ -133,32 +245,33 @@ class NnrefLaw(Law):
         s = lc.feature_scale
         w1 = [[rng.uniform(-s, s) for _ in row] for row in self.network.w1]
         self.network.set_weights(w1, [[0.0] * len(row) for row in self.network.w2])
-        self.theta = (0.0, 0.0)  # tracker states (phi_p, phi_f)
-        self._previous = None  # (sample, applied force-tracking output, theta) of last step
+        self._params = nnref_params(config)
+        self._w1 = [row[:] for row in self.network.w1]
+        self._u, self._prev = [0.0] * 7, [0.0] * 15
+        self._misc = [0.0] * len(MISC)
+        self._misc[SCALE] = scale
+
+    @property
+    def theta(self):
+        """The tracker states (phi_p, phi_f)."""
+        return (self._misc[THETA_P], self._misc[THETA_F])
+
+    @theta.setter
+    def theta(self, value):
+        self._misc[THETA_P], self._misc[THETA_F] = value
+
+    def _state(self):
+        return NnrefState(self.network.data, self._u, self._prev, self._misc, self._w1)
 
     def step(self, sample, learn):
         """Learn from the previous step's residuals if ``learn``; return phi of this step."""
-        c, lc, g = self.config, self.config.learning, self.config.gains
-        net = self.network
-        if learn and self._previous is not None and net.has_forward():
-            prev, force_output, theta = self._previous
-            r_p, r_f = impedance_residuals(prev, sample, g, c.period)
-            if not prev.contact and not lc.free_space_learning:
-                r_f = 0.0
-            k_p = g.position_stiffness / g.position_mass
-            k_f = g.force_damping / g.force_mass
-            r_f += k_f * force_output  # the force-tracking output is not the tracker's business
-            self.training_signal = (r_p, r_f)
-            keep = 1.0 - lc.tracker_leak
-            gains = self._tracker_gains
-            self.theta = (keep * theta[0] + gains[0] * r_p, keep * theta[1] + gains[1] * r_f)
-            force_error = (prev.f_d - prev.fx) / g.force_damping if prev.contact else 0.0
-            needed = (theta[0] + r_p / k_p, theta[1] + r_f / k_f, force_error)
-            net.normalized_update(needed, self._rates, lc.normalization)
-        out = net.forward(network_inputs(sample, c.scaling, lc.direction_scale))
-        force_output = out[2] if sample.contact else 0.0
-        self._previous = (sample, force_output, self.theta)
-        return (out[0] + self.theta[0], out[1] + self.theta[1] + force_output)
+        phi = nnref_step(self._params, self._state(), sample_tuple(sample), learn)
+        self.training_signal = (self._misc[SIGNAL_P], self._misc[SIGNAL_F])
+        return phi
+
+    def kernel_data(self):
+        """Return (p, st) of ``nnref_step`` with the state as float64 arrays (a copy)."""
+        return self._params, arrays(self._state())
 
     def health(self):
         """Return the Frobenius norm of the network's weights."""
@@ -171,3 +284,4 @@ class NnrefLaw(Law):
     def load_state(self, state):
         """Take weights of format ``nnref-weights-1`` (``NeuralNetwork.load_state``)."""
         self.network.load_state(state)
+

@@ -6,11 +6,30 @@ contact state as eq. (10) writes it (``velocity_channel`` False). The inputs are
 ``nnref.core.laws.network.network_inputs``.
 """
 
+from collections import namedtuple
 from dataclasses import dataclass, replace
 
-from nnref.core.laws.base import Law
-from nnref.core.laws.network import InputScaling, network_inputs
-from nnref.core.network import NetworkConfig, NeuralNetwork
+from nnref.core.kernel import kernel
+from nnref.core.laws.base import (
+    arrays,
+    CONTACT,
+    FD,
+    FX,
+    gains_tuple,
+    Law,
+    LawKernel,
+    RVX,
+    RVY,
+    RX,
+    RY,
+    sample_tuple,
+    VX,
+    VY,
+    X,
+    Y,
+)
+from nnref.core.laws.network import fill_inputs, InputScaling, scaling_tuple
+from nnref.core.network import forward, momentum_step, NetworkConfig, NeuralNetwork, weight_norm
 from nnref.core.schema import check, param
 
 CONTACT_SIGNALS = ('force_error', 'force_rate')
@@ -38,12 +57,97 @@ class TrainingSignalConfig:
         check(self)
 
 
+PaperState = namedtuple('PaperState', 'net u misc w1 w2')
+"""The state of the paper's law for its kernels: the network (``NetworkData``), its input,
+misc (``MISC``) and the initial weights."""
+MISC = ('has_previous', 'eps_dot', 'big_e_dot', 'force_error', 'scale', 'signal_p', 'signal_f')
+HAS_PREVIOUS, EPS_DOT, BIG_E_DOT, FORCE_ERROR, SCALE, SIGNAL_P, SIGNAL_F = range(len(MISC))
+
+
+def paper_params(config):
+    """Return the constants of the paper's law (``paper_step``) from a ``CompensatorConfig``."""
+    t, net = config.training, config.network
+    return (tuple(float(r) for r in net.learning_rates), float(net.momentum),
+            1.0 if t.acceleration_terms else 0.0,
+            float(CONTACT_SIGNALS.index(t.contact_signal)), float(config.period),
+            gains_tuple(config.gains), scaling_tuple(config.scaling))
+
+
+@kernel
+def paper_signal(p, s, misc, eps, eps_dot, big_e, big_e_dot, force_error):
+    """Return v = [v_position, v_force] of eqs. (18), (19)/(22) and (21)."""
+    acceleration_terms, contact_signal, period, g = p[2], p[3], p[4], p[5]
+    has_previous = misc[HAS_PREVIOUS] != 0.0
+    use_acc = acceleration_terms != 0.0 and has_previous
+    inv_dt = 1.0 / period
+    v_p = (g[1] * eps_dot + g[2] * eps) / g[0]
+    if use_acc:
+        v_p += (eps_dot - misc[EPS_DOT]) * inv_dt
+    if s[CONTACT] == 0.0:
+        v_f = (g[4] * big_e_dot + g[5] * big_e + s[FD]) / g[3]
+        if use_acc:
+            v_f += (big_e_dot - misc[BIG_E_DOT]) * inv_dt
+    elif contact_signal == 0.0:
+        v_f = force_error
+    else:
+        v_f = 0.0 if not has_previous else (force_error - misc[FORCE_ERROR]) * inv_dt
+    return v_p, v_f
+
+
+@kernel
+def paper_step(p, st, s, learn):
+    """Learn from the previous output (eq. 25) if ``learn``; return phi of this step.
+
+    The kernel of ``PaperLaw.step``; p: ``paper_params``; st: ``PaperState``; s: the sample
+    tuple.
+    """
+    rates, momentum, scaling = p[0], p[1], p[6]
+    net, misc = st.net, st.misc
+    eps, eps_dot = s[RY] - s[Y], s[RVY] - s[VY]
+    big_e, big_e_dot = s[RX] - s[X], s[RVX] - s[VX]
+    force_error = s[FD] - s[FX]
+    v_p, v_f = paper_signal(p, s, misc, eps, eps_dot, big_e, big_e_dot, force_error)
+    misc[HAS_PREVIOUS], misc[EPS_DOT], misc[BIG_E_DOT] = 1.0, eps_dot, big_e_dot
+    misc[FORCE_ERROR], misc[SIGNAL_P], misc[SIGNAL_F] = force_error, v_p, v_f
+    if learn and net.flags[0] != 0.0:
+        scale = misc[SCALE]
+        net.ev[0] = (scale * rates[0]) * v_p
+        net.ev[1] = (scale * rates[1]) * v_f
+        momentum_step(net, momentum)
+    fill_inputs(st.u, s, scaling, 1.0)
+    forward(net, st.u)
+    return net.phi[0], net.phi[1]
+
+
+@kernel
+def paper_health(p, st):
+    """Return the Frobenius norm of the network's weights."""
+    return weight_norm(st.net.w1, st.net.w2)
+
+
+@kernel
+def paper_reset(p, st, scale):
+    """Return to the initial weights (no momentum, no previous step), rates x scale."""
+    net = st.net
+    for i in range(len(net.w1)):
+        for k in range(len(net.w1[i])):
+            net.w1[i][k], net.dw1[i][k] = st.w1[i][k], 0.0
+    for j in range(len(net.w2)):
+        for i in range(len(net.w2[j])):
+            net.w2[j][i], net.dw2[j][i] = st.w2[j][i], 0.0
+    net.flags[0] = 0.0
+    for i in range(len(st.misc)):
+        st.misc[i] = 0.0
+    st.misc[SCALE] = scale
+
+
 class PaperLaw(Law):
     """The paper as printed: eqs. (18)-(22) and (25), phi_f switching with eq. (10)."""
 
     SECTIONS = {'network': NetworkConfig, 'training': TrainingSignalConfig,
                 'scaling': InputScaling}
     velocity_channel = False
+    KERNEL = LawKernel(paper_step, paper_health, paper_reset)
 
     def __init__(self, config, scale=1.0):
         """Create the network of ``config.network`` (6 inputs, 2 outputs), rates x scale."""
@@ -51,41 +155,24 @@ class PaperLaw(Law):
         net = config.network
         self.network = NeuralNetwork(replace(net, learning_rates=tuple(
             scale * rate for rate in net.learning_rates)))
-        self._previous = None  # (eps_dot, E_dot, F_d - F_e) of the last step
+        self._params = paper_params(config)
+        self._initial = self.network.weights()
+        self._u = [0.0] * 6
+        self._misc = [0.0] * len(MISC)
+        self._misc[SCALE] = scale
+
+    def _state(self):
+        return PaperState(self.network.data, self._u, self._misc, *self._initial)
 
     def step(self, sample, learn):
         """Learn from the previous output (eq. 25) if ``learn``; return phi of this step."""
-        c = self.config
-        r = sample.raw
-        eps, eps_dot = r.y - sample.y, r.vy - sample.vy
-        big_e, big_e_dot = r.x - sample.x, r.vx - sample.vx
-        force_error = sample.f_d - sample.fx
-        v = self._signal(eps, eps_dot, big_e, big_e_dot, force_error, sample)
-        self._previous = (eps_dot, big_e_dot, force_error)
-        self.training_signal = v
-        if learn and self.network.has_forward():
-            self.network.update(v)
-        return tuple(self.network.forward(network_inputs(sample, c.scaling)))
+        phi = paper_step(self._params, self._state(), sample_tuple(sample), learn)
+        self.training_signal = (self._misc[SIGNAL_P], self._misc[SIGNAL_F])
+        return phi
 
-    def _signal(self, eps, eps_dot, big_e, big_e_dot, force_error, sample):
-        """Return v = [v_position, v_force] of eqs. (18), (19)/(22) and (21)."""
-        t, g = self.config.training, self.config.gains
-        prev = self._previous
-        use_acc = t.acceleration_terms and prev is not None
-        inv_dt = 1.0 / self.config.period
-        v_p = (g.position_damping * eps_dot + g.position_stiffness * eps) / g.position_mass
-        if use_acc:
-            v_p += (eps_dot - prev[0]) * inv_dt
-        if not sample.contact:
-            v_f = (g.force_damping * big_e_dot + g.free_space_stiffness * big_e
-                   + sample.f_d) / g.force_mass
-            if use_acc:
-                v_f += (big_e_dot - prev[1]) * inv_dt
-        elif t.contact_signal == 'force_error':
-            v_f = force_error
-        else:
-            v_f = 0.0 if prev is None else (force_error - prev[2]) * inv_dt
-        return (v_p, v_f)
+    def kernel_data(self):
+        """Return (p, st) of ``paper_step`` with the state as float64 arrays (a copy)."""
+        return self._params, arrays(self._state())
 
     def health(self):
         """Return the Frobenius norm of the network's weights."""

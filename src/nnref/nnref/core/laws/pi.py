@@ -14,9 +14,23 @@ the output it feeds is at ``envelope.max_correction``, and the force integral is
 there is no contact. The gains are tuned once (docs/paper_map.md) and used everywhere.
 """
 
+from collections import namedtuple
 from dataclasses import dataclass
 
-from nnref.core.laws.base import check_format, Law, numbers
+from nnref.core.kernel import kernel
+from nnref.core.laws.base import (
+    arrays,
+    check_format,
+    CONTACT,
+    FD,
+    FX,
+    Law,
+    LawKernel,
+    numbers,
+    RY,
+    sample_tuple,
+    Y,
+)
 from nnref.core.schema import check, param
 
 PI_FORMAT = 'nnref-pi-1'
@@ -40,24 +54,88 @@ class OuterLoopConfig:
         check(self)
 
 
+PiState = namedtuple('PiState', 'misc')
+"""The state of the PI law for its kernels: misc = [i_p, i_f, scale, signal_p, signal_f]."""
+I_P, I_F, SCALE, SIGNAL_P, SIGNAL_F = range(5)
+
+
+def pi_params(config):
+    """Return (k_p,y, k_i,y, k_p,F, k_i,F, bound_p, bound_f, period) of a CompensatorConfig."""
+    loop = config.outer_loop
+    return (*(float(k) for k in loop.y_gains + loop.force_gains),
+            *(float(b) for b in config.envelope.max_correction), float(config.period))
+
+
+@kernel
+def pi_step(p, st, s, learn):
+    """Integrate the errors of this step if ``learn``; return phi of this step."""
+    misc = st.misc
+    scale = misc[SCALE]
+    kp_y, ki_y, kp_f, ki_f = scale * p[0], scale * p[1], scale * p[2], scale * p[3]
+    bound_p, bound_f, period = p[4], p[5], p[6]
+    contact = s[CONTACT] != 0.0
+    eps = s[RY] - s[Y]
+    force_error = s[FD] - s[FX] if contact else 0.0
+    misc[SIGNAL_P], misc[SIGNAL_F] = eps, force_error
+    if learn:
+        misc[I_P] = integrate(misc[I_P], ki_y * eps * period, kp_y * eps, bound_p)
+        if contact:
+            misc[I_F] = integrate(misc[I_F], ki_f * force_error * period, kp_f * force_error,
+                                  bound_f)
+    phi_f = kp_f * force_error + misc[I_F] if contact else 0.0
+    return kp_y * eps + misc[I_P], phi_f
+
+
+@kernel
+def pi_health(p, st):
+    """Return the larger integral relative to its envelope bound (<= 1 with anti-windup)."""
+    return max(abs(st.misc[I_P]) / p[4], abs(st.misc[I_F]) / p[5])
+
+
+@kernel
+def pi_reset(p, st, scale):
+    """Empty the integrals; gains x scale."""
+    for i in range(len(st.misc)):
+        st.misc[i] = 0.0
+    st.misc[SCALE] = scale
+
+
+@kernel
+def integrate(integral, increment, proportional, bound):
+    """Return the integral advanced by ``increment`` unless that winds the output past bound."""
+    candidate = integral + increment
+    output = proportional + candidate
+    if (output > bound and increment > 0.0) or (output < -bound and increment < 0.0):
+        return integral
+    return candidate
+
+
 class OuterLoop(Law):
     """The PI outer loop with anti-windup (module doc); phi_f always in the velocity."""
 
     SECTIONS = {'outer_loop': OuterLoopConfig}
     velocity_channel = True
+    KERNEL = LawKernel(pi_step, pi_health, pi_reset)
 
     def __init__(self, config, scale=1.0):
         """Start with empty integrals; scale multiplies every gain (a 'relearn' fallback)."""
         super().__init__(config, scale)
-        loop = config.outer_loop
-        self._gains = tuple(tuple(scale * k for k in pair)
-                            for pair in (loop.y_gains, loop.force_gains))
-        self.integrals = (0.0, 0.0)
+        self._params = pi_params(config)
+        self._misc = [0.0] * 5
+        self._misc[SCALE] = scale
+
+    @property
+    def integrals(self):
+        """The integrals (of phi_p, of phi_f)."""
+        return (self._misc[I_P], self._misc[I_F])
+
+    @integrals.setter
+    def integrals(self, value):
+        self._misc[I_P], self._misc[I_F] = value
 
     def health(self):
         """Return the larger integral relative to its envelope bound (<= 1 with anti-windup)."""
-        return max(abs(i) / bound for i, bound in zip(self.integrals,
-                                                       self.config.envelope.max_correction))
+        return pi_health(self._params, PiState(self._misc))
 
     def state(self):
         """Return the integrals (format ``nnref-pi-1``)."""
@@ -66,31 +144,14 @@ class OuterLoop(Law):
     def load_state(self, state):
         """Take integrals of format ``nnref-pi-1``; ValueError (one line) if bad."""
         check_format(state, PI_FORMAT, ('format', 'integrals'))
-        self.integrals = tuple(numbers(state['integrals'], (2,), 'integrals'))
+        self.integrals = numbers(state['integrals'], (2,), 'integrals')
 
     def step(self, sample, learn):
         """Integrate the errors of this step if ``learn``; return phi of this step."""
-        c = self.config
-        (kp_y, ki_y), (kp_f, ki_f) = self._gains
-        bound_p, bound_f = c.envelope.max_correction
-        eps = sample.raw.y - sample.y
-        force_error = sample.f_d - sample.fx if sample.contact else 0.0
-        self.training_signal = (eps, force_error)
-        i_p, i_f = self.integrals
-        if learn:
-            i_p = _integrate(i_p, ki_y * eps * c.period, kp_y * eps, bound_p)
-            if sample.contact:
-                i_f = _integrate(i_f, ki_f * force_error * c.period, kp_f * force_error,
-                                 bound_f)
-            self.integrals = (i_p, i_f)
-        phi_f = kp_f * force_error + i_f if sample.contact else 0.0
-        return (kp_y * eps + i_p, phi_f)
+        phi = pi_step(self._params, PiState(self._misc), sample_tuple(sample), learn)
+        self.training_signal = (self._misc[SIGNAL_P], self._misc[SIGNAL_F])
+        return phi
 
-
-def _integrate(integral, increment, proportional, bound):
-    """Return the integral advanced by ``increment`` unless that winds the output past bound."""
-    candidate = integral + increment
-    output = proportional + candidate
-    if (output > bound and increment > 0.0) or (output < -bound and increment < 0.0):
-        return integral
-    return candidate
+    def kernel_data(self):
+        """Return (p, st) of ``pi_step`` with the state as float64 arrays (a copy)."""
+        return self._params, arrays(PiState(self._misc))

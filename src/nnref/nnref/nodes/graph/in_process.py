@@ -24,7 +24,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from nnref.core.model import TwoLinkArm
 from nnref.core.scenarios import SCENARIO_NAMES
-from nnref.core.simulation import reference_array, SERIES, SimulationResult
+from nnref.core.signals import reference_tuple
+from nnref.core.simulation import SERIES, SimulationResult
 from nnref.nodes.graph.spec import graph, node_class, SpecError
 from nnref.nodes.interface.messages import MESSAGE_TYPES, reference_from_msg, StepClock
 from nnref.nodes.interface.qos import STEP_QOS
@@ -170,8 +171,8 @@ def _series(probe, plant, n, required, threshold):
         phi = (correction.vector.y, correction.vector.x) if correction else (0.0, 0.0)
         rows.append((probe.steps.time(k), *q, *js.velocity, force.x, force.y,
                      *arm.forward_kinematics(q),
-                     *reference_array(reference_from_msg(desired)),
-                     *reference_array(reference_from_msg(r[REFERENCE_TRAJECTORY])),
+                     *reference_tuple(reference_from_msg(desired)),
+                     *reference_tuple(reference_from_msg(r[REFERENCE_TRAJECTORY])),
                      r[TARGET_WRENCH].wrench.force.x, *r[JOINT_COMMAND].effort, *phi,
                      force.x > threshold))
     return SimulationResult.from_rows(rows, NAMES)

@@ -1,0 +1,200 @@
+"""The fast path (nnref.core.fused, numba) against the reference path (the objects, plain Python).
+
+The kernels are the same functions on both paths: compiled by numba in one, run by CPython in
+the other. These tests prove they compute the same, bit for bit: single kernels on random
+inputs, and whole closed-loop runs of every preset and of a sample of the robustness suite's
+points (the guard trips, the protective stop latches, reference latency 1-3, sensor noise).
+"""
+
+from dataclasses import fields, replace
+import math
+from pathlib import Path
+import random
+
+import numba
+import numpy as np
+import pytest
+
+from nnref.core.friction import JointFriction
+from nnref.core.kernel import dot
+from nnref.core.laws import registry
+from nnref.core.laws.base import Law
+from nnref.core.model import TwoLinkParameters
+from nnref.core.network import (
+    forward,
+    momentum_step,
+    NetworkConfig,
+    NeuralNetwork,
+    nlms_steps,
+    weight_norm,
+)
+from nnref.core.plant import Plant, PlantConfig, rk4_step
+from nnref.core.scenarios import scenario, SCENARIO_NAMES, with_factors
+from nnref.core.simulation import SERIES, simulate
+from nnref.core.wall import Wall
+from nnref.study.plan import plan_runs, unique_simulations
+from nnref.study.spec import load_spec
+
+ROOT = Path(__file__).resolve().parents[2]
+WALLS = {
+    'flat': Wall(),
+    'sloped': Wall(profile='sloped', slope=0.3),
+    'sloped-0': Wall(profile='sloped', slope=0.0),
+    'sinusoidal': Wall(profile='sinusoidal', amplitude=0.01, wavelength=0.1),
+}
+NETWORKS = {
+    'paper': NetworkConfig(),
+    'other-shape': NetworkConfig(inputs=3, hidden=11, outputs=4,
+                                 learning_rates=(0.1, 0.2, 0.05, 0.3)),
+    'large-weights': NetworkConfig(init_scale=2.0, seed=9),
+}
+
+
+@pytest.fixture(scope='module')
+def jit():
+    """Return numba.njit after the fused module registered the kernels with numba."""
+    import nnref.core.fused  # noqa: F401 - registers every kernel
+    return numba.njit
+
+
+def assert_same_run(a, b):
+    """Every series and the outcome of two SimulationResults are equal, bit for bit."""
+    for name in SERIES:
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    for f in fields(a.outcome):
+        assert getattr(a.outcome, f.name) == getattr(b.outcome, f.name), f.name
+
+
+def test_dot_adds_as_sum_does(jit):
+    """dot() equals sum(map(mul, a, b)) exactly (the Neumaier sum of 3.12+ included)."""
+    compiled = jit(dot)
+    rng = random.Random(4)
+    for _ in range(3000):
+        n = rng.randint(1, 12)
+        a = [rng.uniform(-1.0, 1.0) * 10.0 ** rng.randint(-16, 16) for _ in range(n)]
+        b = [rng.choice((1.0, -1.0, 0.5, rng.uniform(-2.0, 2.0))) for _ in range(n)]
+        expected = sum(x * y for x, y in zip(a, b))
+        assert dot(a, b, n) == expected
+        assert compiled(np.array(a), np.array(b), n) == expected
+    assert math.copysign(1.0, dot([-0.0], [1.0], 1)) == 1.0  # sum() of [-0.0] is 0.0
+
+
+@pytest.mark.parametrize('wall', list(WALLS.values()), ids=list(WALLS))
+@pytest.mark.parametrize('substeps', [1, 10, 37])
+def test_plant_step_compiled_equals_python(jit, wall, substeps):
+    """Random torques (the arm thrown into the wall and away): every state equal, bit for bit."""
+    config = PlantConfig(wall=wall, substeps=substeps, arm=TwoLinkParameters(gravity=9.81),
+                         friction=JointFriction(viscous=(0.7, 0.4), coulomb=(1.5, 0.8)))
+    plant, compiled = Plant(config), jit(rk4_step)
+    state, h = plant.state, config.period / substeps
+    rng = random.Random(substeps)
+    in_contact = 0
+    for _ in range(1500):
+        tau = (rng.uniform(-40.0, 40.0), rng.uniform(-40.0, 40.0))
+        plant.step(tau)
+        state = compiled(plant.model, h, substeps, *state, *tau)
+        assert state == plant.state
+        in_contact += plant.true_contact_force()[0] > 0.0
+    assert in_contact > 10  # the contact branch was exercised
+
+
+@pytest.mark.parametrize('config', list(NETWORKS.values()), ids=list(NETWORKS))
+def test_network_kernels_compiled_equal_python(jit, config):
+    """Forward, eq. (25), the normalized step and the norm agree exactly.
+
+    Inputs over 16 decades (sums where rounding order shows), -0.0 included.
+    """
+    net = NeuralNetwork(config)
+    data = type(net.data)(*(np.array(v, dtype=float) for v in net.data))
+    step_compiled, nlms_compiled = jit(forward), jit(nlms_steps)
+    momentum_compiled, norm_compiled = jit(momentum_step), jit(weight_norm)
+    rng = random.Random(config.hidden)
+    for step in range(1500):
+        u = [rng.uniform(-3.0, 3.0) * 10.0 ** rng.randint(-8, 8) for _ in range(config.inputs)]
+        if step % 17 == 0:
+            u[0] = -0.0
+        step_compiled(data, np.array(u))
+        assert net.forward(u) == list(data.phi)
+        if step % 2:
+            v = [rng.uniform(-5.0, 5.0) for _ in range(config.outputs)]
+            net.update(v)
+            data.ev[:] = [eta * vj for eta, vj in zip(config.learning_rates, v)]
+        else:
+            errors = tuple(rng.uniform(-5.0, 5.0) * 10.0 ** rng.randint(-6, 3)
+                           for _ in range(config.outputs))
+            rates = tuple(rng.uniform(0.0, 1.0) for _ in range(config.outputs))
+            net.normalized_update(errors, rates, 1e-3)
+            nlms_compiled(data, errors, rates, 1e-3)
+        momentum_compiled(data, config.momentum)
+        assert norm_compiled(data.w1, data.w2) == net.norm()
+    for name in ('w1', 'w2', 'dw1', 'dw2'):
+        assert getattr(data, name).tolist() == getattr(net, name)
+    assert net.weights() != NeuralNetwork(config).weights()  # it did learn
+
+
+LATENCY_3 = replace(scenario('compensated'), name='compensated-latency-3', latency=3)
+
+
+RUNS = {f'{sc.name}-{method}': with_factors(sc, {'compensator.method': method})
+        for sc in [scenario(name) for name in SCENARIO_NAMES] + [LATENCY_3]
+        if sc.compensator is not None for method in ('network', 'paper', 'pi')}
+RUNS.update({name: scenario(name) for name in SCENARIO_NAMES
+             if scenario(name).compensator is None})
+
+
+@pytest.mark.parametrize('sc', list(RUNS.values()), ids=list(RUNS))
+def test_every_preset_fused_equals_python(sc):
+    """5 s of every preset (and 3 steps of reference latency) with every built-in law."""
+    fused, python = simulate(sc, 5.0, path='fused'), simulate(sc, 5.0, path='python')
+    assert (fused.path, python.path) == ('fused', 'python')
+    assert_same_run(fused, python)
+
+
+def suite_sample():
+    """Return {label: (scenario, duration)}: every 20th run of the robustness suite, <= 3 s."""
+    spec = load_spec(ROOT / 'config' / 'studies' / 'robustness.yaml')
+    tasks, _ = unique_simulations(plan_runs(spec))
+    return {key: (s, min(duration, 3.0)) for key, (s, duration) in list(tasks.items())[::20]}
+
+
+def test_a_sample_of_the_suite_fused_equals_python():
+    """Every 20th point of the standard suite: the same runs, bit for bit, on both paths."""
+    seen = {'trip': 0, 'stop': 0, 'latency': 0, 'noise': 0, 'held': 0}
+    methods = set()
+    for key, (sc, duration) in suite_sample().items():
+        fused, python = simulate(sc, duration, path='fused'), simulate(sc, duration)
+        if python.path == 'python':
+            python = simulate(sc, duration, path='python')
+        assert_same_run(fused, python)
+        o = python.outcome
+        seen['trip'] += bool(o.divergence_trips)
+        seen['stop'] += o.stopped_at is not None
+        seen['latency'] += sc.latency > 0
+        seen['noise'] += sc.plant.sensor.force_noise_std > 0.0
+        seen['held'] += o.references_held > 0
+        methods.add(sc.compensator.method if sc.compensator else None)
+    assert all(seen.values()), seen  # the sample covers the guard, the stop, latency, noise
+    assert methods == {None, 'network', 'paper', 'pi'}
+
+
+class _NoKernel(Law):
+    """A law without a kernel (as a plug-in): phi = 0."""
+
+    def step(self, sample, learn):
+        return (0.0, 0.0)
+
+
+def test_the_object_path_runs_what_has_no_kernel(monkeypatch):
+    """simulate() takes the fused path only when every component has a kernel, and says so."""
+    sc = scenario('compensated')
+    assert simulate(sc, 0.1).path == 'fused'
+    last_good = with_factors(sc, {'compensator.envelope.fallback': 'last_good'})
+    assert simulate(last_good, 0.1).path == 'python'
+    with pytest.raises(ValueError, match="no fused path for this scenario: the envelope's"):
+        simulate(last_good, 0.1, path='fused')
+    monkeypatch.setitem(registry.LAWS, 'network', _NoKernel)
+    assert simulate(sc, 0.1).path == 'python'
+    with pytest.raises(ValueError, match="the law 'network' has no kernel"):
+        simulate(sc, 0.1, path='fused')
+    with pytest.raises(ValueError, match='path must be one of'):
+        simulate(sc, 0.1, path='c')
