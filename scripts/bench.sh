@@ -4,7 +4,9 @@
 #   scripts/bench.sh [--quick] [--duration S] [--rt-duration S] [--repeats N]
 #                    [--rt-sched fifo|other] [--output DIR]
 #
-# Stages: core (ROS-free closed loop, network, plant: C kernel, scalar Python, numpy),
+# Stages: core (ROS-free closed loop on the fused path (numba) and the python path (the objects)
+# in one run, with their ratio; the first compilation; network and plant kernels compiled and in
+# Python),
 # in-process lockstep graph (SingleThreadedExecutor, EventsExecutor; with and without the probe),
 # multi-process lockstep graph (separate `ros2 run` processes, without and with the recorder),
 # the machine's own timing floor (a bare 200 Hz loop), real-time mode at 200 Hz with the recorder
@@ -30,6 +32,7 @@ RATES=(1000 2000 5000 10000 20000 40000)
 BURST_SECONDS=2
 OUTPUT=''
 RT_SCHED=fifo
+CORE_ARGS=()
 
 number() {
   [[ "$2" =~ ^[0-9]+([.][0-9]+)?$ ]] && awk "BEGIN{exit !($2 > 0)}" \
@@ -40,7 +43,7 @@ while (($#)); do
   case "$1" in
     --quick)
       DURATION=0.5; RT_DURATION=3; REPEATS=1; GRAPH_REPEATS=1; RATES=(500 2000)
-      BURST_SECONDS=0.5; shift ;;
+      BURST_SECONDS=0.5; CORE_ARGS=(--no-compile); shift ;;
     --duration) [[ $# -ge 2 ]] || fail '--duration needs seconds'; DURATION="$2"; shift 2 ;;
     --rt-duration)
       [[ $# -ge 2 ]] || fail '--rt-duration needs seconds'; RT_DURATION="$2"; shift 2 ;;
@@ -127,9 +130,10 @@ stop_graph() {
   }
 }
 
-echo "[bench] core: ROS-free closed loop, network, plant ($REPEATS repeats)"
+echo "[bench] core: ROS-free closed loop (fused and python paths), network, plant" \
+  "($REPEATS repeats)"
 python -m nnref.bench.core_bench --duration "$DURATION" --repeats "$REPEATS" \
-  --output "$OUT/core.json" >"$OUT/logs/core.txt"
+  "${CORE_ARGS[@]}" --output "$OUT/core.json" >"$OUT/logs/core.txt"
 
 echo "[bench] in-process lockstep graph, both executors ($GRAPH_REPEATS repeats)"
 timeout 600 python -m nnref.bench.graph_bench --duration "$DURATION" \

@@ -44,7 +44,8 @@ def test_quick_bench_writes_every_stage_and_the_bench_line(tmp_path):
     last = result.stdout.strip().splitlines()[-1]
     assert report.BENCH_LINE.match(last), last
     values = dict(item.split('=') for item in last.split()[1:])
-    for key in ('core_us', 'nn_us', 'inproc_us', 'ratio', 'multiproc_rtf', 'rt_p99_ms'):
+    for key in ('core_us', 'core_python_us', 'core_ratio', 'core_uncompensated_us', 'nn_us',
+                'inproc_us', 'ratio', 'multiproc_rtf', 'rt_p99_ms'):
         assert 0.0 < float(values[key]) < 1e6, (key, last)
     assert int(values['rt_missed']) >= 0
     for name in ('core', 'graph', 'multiproc', 'multiproc_recorded', 'floor', 'rt', 'recorder'):

@@ -7,27 +7,17 @@ import numpy as np
 import pytest
 
 from nnref.bench import core_bench, machine, messaging_floor, process_bench, report
-from nnref.core.network import NeuralNetwork
 from nnref.nodes.graph.in_process import run_graph
-
-
-def test_numpy_network_matches_the_scalar_network():
-    """The numpy variant computes the same network (compared to the scalar one)."""
-    calls, config, initial = core_bench.network_trace(0.5)
-    scalar = NeuralNetwork(config)
-    scalar.set_weights(*initial)
-    _, a = core_bench.replay(scalar, calls)
-    _, b = core_bench.replay(core_bench.NumpyNetwork(config, initial), calls)
-    assert max(abs(x - y) for x, y in zip(a, b)) < 1e-12
-    assert any(kind == 'u' for kind, _ in calls) and max(abs(x) for x in a) > 0.0
 
 
 def test_core_bench_and_report_print_a_bench_line(tmp_path, capsys):
     """core_bench runs with tiny sizes; the report of a partial run ends with a BENCH line."""
     assert core_bench.main(['--duration', '0.05', '--repeats', '1', '--plant-steps', '3',
-                            '--output', str(tmp_path / 'core.json')]) == 0
+                            '--no-compile', '--output', str(tmp_path / 'core.json')]) == 0
     data = json.loads((tmp_path / 'core.json').read_text())
     assert data['core_us']['median'] > 0.0 and data['nn_us']['n'] == 1
+    assert data['core_fused_equals_python'] and data['core_uncompensated_fused_equals_python']
+    assert data['nn_compiled_equals_python'] and data['plant_compiled_equals_python']
     (tmp_path / 'multiproc.json').write_text(json.dumps({'steps': 10, 'seconds': 0.01,
                                                          'us_per_step': 1000.0, 'rtf': 5.0}))
     (tmp_path / 'memory.txt').write_text('lockstep plant 70000\n')
@@ -52,16 +42,20 @@ def test_process_parsers(tmp_path):
     assert process_bench.read_probe(probe) == ([1, 2], [0, 5000000])
 
 
-FULL_LINE = ('BENCH core_us=80.1 nn_us=11.0 inproc_us=950.0 ratio=11.9 multiproc_rtf=2.5 '
-             'rt_missed=0 rt_p99_ms=0.4')
+FULL_LINE = ('BENCH core_us=8.1 core_python_us=300.0 core_ratio=37.0 '
+             'core_uncompensated_us=5.2 nn_us=1.0 inproc_us=950.0 ratio=117.3 '
+             'multiproc_rtf=2.5 rt_missed=0 rt_p99_ms=0.4')
 
 
 def test_bench_line_pattern():
     """The documented BENCH line format is what the report writes."""
     assert report.BENCH_LINE.match(FULL_LINE)
-    line = report.bench_line({'core_us': 1.0, 'nn_us': 2.0, 'inproc_us': 3.0, 'ratio': 3.0,
-                              'multiproc_rtf': 4.0, 'rt_missed': 0, 'rt_p99_ms': 0.5})
-    assert line == ('BENCH core_us=1.000 nn_us=2.000 inproc_us=3.000 ratio=3.000 '
+    line = report.bench_line({'core_us': 1.0, 'core_python_us': 40.0, 'core_ratio': 40.0,
+                              'core_uncompensated_us': 0.5, 'nn_us': 2.0, 'inproc_us': 3.0,
+                              'ratio': 3.0, 'multiproc_rtf': 4.0, 'rt_missed': 0,
+                              'rt_p99_ms': 0.5})
+    assert line == ('BENCH core_us=1.000 core_python_us=40.000 core_ratio=40.000 '
+                    'core_uncompensated_us=0.500 nn_us=2.000 inproc_us=3.000 ratio=3.000 '
                     'multiproc_rtf=4.000 rt_missed=0 rt_p99_ms=0.500')
 
 

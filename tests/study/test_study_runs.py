@@ -4,6 +4,7 @@ import csv
 import dataclasses
 from dataclasses import replace
 import json
+import re
 
 import numpy as np
 import pytest
@@ -163,6 +164,8 @@ def test_outputs_of_a_study(tmp_path):
                        'worst_network.png', 'worst_none.png']
     timing = json.loads((out / 'timing.json').read_text())
     assert timing['runs'] == 56 and timing['simulations'] < 56 and timing['wall_s'] > 0
+    assert timing['steps'] > 0 and timing['cpu_us_per_step'] > 0.0
+    assert timing['fused_simulations'] == timing['simulations']  # every law has a kernel
     assert '[study] [' in result.stderr and '56 runs' in result.stderr
     assert result.stdout.startswith('| condition | setting | varies |')
     only = study([write_spec(tmp_path, TINY), '--serial', '--output', tmp_path / 'only',
@@ -197,7 +200,8 @@ def test_sigterm_keeps_the_finished_runs(tmp_path):
 
     from study_helpers import ROOT
 
-    spec = write_spec(tmp_path, TINY.replace('seeds: [1, 2]', 'seeds: [1, 2, 3, 4, 5, 6]'))
+    spec = write_spec(tmp_path, TINY.replace('seeds: [1, 2]', 'seeds: [1, 2, 3, 4, 5, 6]')
+                      .replace('duration: 1.0', 'duration: 20.0'))
     out = tmp_path / 'out'
     run = subprocess.Popen([sys.executable, '-m', 'nnref.study.cli', str(spec), '--serial',
                             '--output', str(out)], cwd=ROOT, stdout=subprocess.PIPE,
@@ -207,7 +211,10 @@ def test_sigterm_keeps_the_finished_runs(tmp_path):
         while '[study] [' not in line:  # the first progress line: simulations are running
             assert line, 'the study ended before it ran'
             line = run.stderr.readline()
-        time.sleep(1.0)
+        # Stop at about a third of the study, however fast this machine runs it: the first
+        # progress line (one simulation done) estimates the time left.
+        minutes, seconds = re.search(r'(\d+):(\d\d) left', line).groups()
+        time.sleep(max(0.3, (60 * int(minutes) + int(seconds)) / 3))
         run.send_signal(signal.SIGTERM)
         _, err = run.communicate(timeout=60)
     finally:

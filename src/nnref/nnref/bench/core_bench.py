@@ -1,16 +1,18 @@
-"""ROS-free benchmarks: closed loop, network and plant; C kernel, scalar Python and numpy.
+"""ROS-free benchmarks: the closed loop on its two paths, the network and the plant kernels.
 
 No rclpy here. ``python -m nnref.bench.core_bench --duration 5 --repeats 5 --output core.json``
 times
 
-- core: ``simulate(scenario('compensated'))`` (plant with its RK4 sub-steps, task, compensator
-  with forward + update, supervisor and controller), µs per 5 ms control step, with the plant's
-  compiled kernel (the default) and with its Python reference kernel;
-- network: forward + normalized update of the compensator network (nnref's law), replaying
-  the sequence the compensated closed loop feeds it: compiled kernel (``NeuralNetwork``,
-  kernel 'c'), scalar Python (kernel 'python') and numpy (``NumpyNetwork``);
-- plant: one control step (10 RK4 sub-steps): compiled kernel (``Plant``, kernel 'c'), scalar
-  Python (kernel 'python') and numpy (``numpy_plant``).
+- core: ``simulate(scenario, duration, path=...)`` µs per 5 ms control step, the fused path
+  (the closed loop compiled by numba, ``nnref.core.fused``) and the python path (the objects,
+  as the ROS nodes run them), interleaved, on 'compensated' and on 'uncertain' (the same cell
+  without compensator); every result of the two paths compared bit for bit;
+- compile: the first fused run of 'compensated' in a fresh process with an empty numba cache
+  (imports and compilation), then in another fresh process with that cache (``--compile``);
+- network: forward + normalized update of nnref's law's network (7-6-3) on a seeded sequence
+  of inputs: its kernels compiled (in a compiled loop) and as plain Python (``NeuralNetwork``);
+- plant: one control step (10 RK4 sub-steps): ``rk4_step`` compiled (in a compiled loop) and
+  ``Plant.step`` in plain Python; the same states, bit for bit.
 
 Every figure is the median over ``repeats`` runs (the spread is reported too).
 """
@@ -18,16 +20,28 @@ Every figure is the median over ``repeats`` runs (the spread is reported too).
 import argparse
 import json
 import math
+import os
+import random
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
 
-from nnref.core.network import NeuralNetwork
+from nnref.core.network import NetworkConfig, NeuralNetwork
 from nnref.core.plant import Plant
 from nnref.core.scenarios import scenario
-from nnref.core.simulation import ClosedLoop, simulate
+from nnref.core.simulation import SERIES, simulate
+
+SCENARIOS = {'compensated': 'compensated', 'uncompensated': 'uncertain'}
+"""The bench's names of the two timed scenarios -> their preset."""
+COMPILE = ('import time; t = time.perf_counter(); '
+           'from nnref.core.scenarios import scenario; '
+           'from nnref.core.simulation import simulate; '
+           "r = simulate(scenario('compensated'), 0.01, path='fused'); "
+           'print(time.perf_counter() - t)')
 
 
 def summary(samples):
@@ -36,189 +50,144 @@ def summary(samples):
             'n': len(samples)}
 
 
-def time_core(duration=5.0, repeats=5, kernels=('c', 'python')):
-    """Return {kernel: [µs per control step, ...]} of the compensated closed loop."""
-    sc = scenario('compensated')
-    steps = int(round(duration / sc.plant.period))
-    out = {kernel: [] for kernel in kernels}
-    for kernel in kernels:  # warm-up (first calls, caches), not timed
-        simulate(sc, min(duration, 0.25), plant_kernel=kernel)
-    for _ in range(repeats):  # interleaved, so that both see the same machine load
-        for kernel in kernels:
-            start = time.perf_counter()
-            simulate(sc, duration, plant_kernel=kernel)
-            out[kernel].append((time.perf_counter() - start) / steps * 1e6)
-    return out
+def same_result(a, b):
+    """Return True if two SimulationResults hold the same series and outcome, bit for bit."""
+    return (all(np.array_equal(getattr(a, n), getattr(b, n)) for n in SERIES)
+            and a.outcome == b.outcome)
 
 
-def network_trace(duration=5.0):
-    """Return (calls, config, initial weights) of a compensated run's network.
-
-    calls: [('f', u) | ('u', (errors, rates, eps)), ...] in the order the loop made them.
-    """
-    loop = ClosedLoop(scenario('compensated'))
-    net = loop.compensator.network
-    initial = net.weights()
-    calls = []
-    forward, update = net.forward, net.normalized_update
-
-    def traced_forward(u):
-        calls.append(('f', tuple(u)))
-        return forward(u)
-
-    def traced_update(errors, rates, eps):
-        calls.append(('u', (tuple(errors), tuple(rates), eps)))
-        return update(errors, rates, eps)
-
-    net.forward, net.normalized_update = traced_forward, traced_update
-    for _ in range(int(round(duration / loop.plant.config.period))):
-        loop.step()
-    return calls, net.config, initial
+def time_core(duration=5.0, repeats=5):
+    """Return {(name, path): [µs per control step, ...]} and {name: paths agree}."""
+    out, same = {}, {}
+    for name, preset in SCENARIOS.items():
+        sc = scenario(preset)
+        steps = int(round(duration / sc.plant.period))
+        runs = {}
+        for path in ('fused', 'python'):  # warm-up (compilation, first calls), not timed
+            simulate(sc, min(duration, 0.25), path=path)
+            out[name, path] = []
+        for _ in range(repeats):  # interleaved, so that both see the same machine load
+            for path in ('fused', 'python'):
+                start = time.perf_counter()
+                runs[path] = simulate(sc, duration, path=path)
+                out[name, path].append((time.perf_counter() - start) / steps * 1e6)
+        same[name] = same_result(runs['fused'], runs['python'])
+    return out, same
 
 
-class NumpyNetwork:
-    """The network of ``nnref.core.network`` with numpy arrays (for comparison only)."""
-
-    def __init__(self, config, weights):
-        """Start from the given weights (w1, w2)."""
-        self.w1, self.w2 = np.array(weights[0]), np.array(weights[1])
-        self.dw1, self.dw2 = np.zeros_like(self.w1), np.zeros_like(self.w2)
-        self.alpha = config.momentum
-        self._ub = np.ones(config.inputs + 1)
-        self._hb = np.ones(config.hidden + 1)
-
-    def forward(self, u):
-        """Return phi = W2 [tanh(W1 [u; 1] / 2); 1]."""
-        self._ub[:-1] = u
-        self._hb[:-1] = np.tanh(0.5 * (self.w1 @ self._ub))
-        return self.w2 @ self._hb
-
-    def normalized_update(self, errors, rates, eps):
-        """Apply the normalized step of ``NeuralNetwork.normalized_update``."""
-        slopes = 0.5 * (1.0 - self._hb[:-1] ** 2)
-        gains = ((self.w2[:, :-1] * slopes) ** 2).sum(axis=1)
-        denominator = eps + self._hb @ self._hb + (self._ub @ self._ub) * gains
-        self._apply(np.asarray(rates) * np.asarray(errors) / denominator)
-
-    def _apply(self, ev):
-        """Momentum back-propagation step of eq. (25) with the steps ev."""
-        h = self._hb[:-1]
-        delta = 0.5 * (1.0 - h * h) * (ev @ self.w2[:, :-1])
-        self.dw2 = np.outer(ev, self._hb) + self.alpha * self.dw2
-        self.w2 += self.dw2
-        self.dw1 = np.outer(delta, self._ub) + self.alpha * self.dw1
-        self.w1 += self.dw1
+def time_compile():
+    """Return (s to the first fused run with an empty cache, s with that cache), fresh each."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        return tuple(float(subprocess.run([sys.executable, '-c', COMPILE], env=env, check=True,
+                                          capture_output=True, text=True).stdout)
+                     for _ in range(2))
 
 
-def replay(net, calls):
-    """Replay a network trace on ``net``; return (seconds, last output)."""
-    out = None
-    forward, update = net.forward, net.normalized_update
-    start = time.perf_counter()
-    for kind, arg in calls:
-        if kind == 'f':
-            out = forward(arg)
-        else:
-            update(*arg)
-    return time.perf_counter() - start, out
+def network_sequence(steps, seed=3):
+    """Return (inputs, errors, rates): a seeded sequence of a 7-6-3 network's training."""
+    rng = random.Random(seed)
+    us = [[rng.uniform(-1.0, 1.0) for _ in range(7)] for _ in range(steps)]
+    errors = [tuple(rng.uniform(-0.01, 0.01) for _ in range(3)) for _ in range(steps)]
+    return us, errors, (0.1, 0.02, 0.01)
 
 
-def time_network(duration=5.0, repeats=5):
-    """Return {'c', 'python', 'numpy': [...]} µs per forward + update, and the deviations."""
-    calls, config, initial = network_trace(duration)
-    pairs = sum(1 for kind, _ in calls if kind == 'f')
+def _compiled_replays():
+    """Return (network replay, plant replay) compiled by numba (the kernels registered)."""
+    import numba
 
-    def scalar(kernel):
-        net = NeuralNetwork(config, kernel=kernel)
-        net.set_weights(*initial)
-        return net
+    from nnref.core import fused  # noqa: F401 - registers the kernels with numba
+    from nnref.core.network import forward, momentum_step, nlms_steps
+    from nnref.core.plant import rk4_step
 
-    makers = {'c': lambda: scalar('c'), 'python': lambda: scalar('python'),
-              'numpy': lambda: NumpyNetwork(config, initial)}
-    result = {name: [] for name in makers}
-    for _ in range(repeats):  # interleaved, so that all see the same machine load
-        for name, make in makers.items():
-            seconds, _ = replay(make(), calls)
-            result[name].append(seconds / pairs * 1e6)
-    outputs = {name: replay(make(), calls)[1] for name, make in makers.items()}
-    result['numpy_max_deviation'] = float(np.max(np.abs(np.array(outputs['python'])
-                                                        - outputs['numpy'])))
-    result['c_equals_python'] = outputs['c'] == outputs['python']
+    @numba.njit
+    def network(data, us, errors, rates):
+        for i in range(len(us)):
+            forward(data, us[i])
+            nlms_steps(data, (errors[i, 0], errors[i, 1], errors[i, 2]), rates, 1e-3)
+            momentum_step(data, 0.0)
+
+    @numba.njit
+    def plant(model, h, substeps, state, taus):
+        q1, q2, w1, w2 = state
+        for i in range(len(taus)):
+            q1, q2, w1, w2 = rk4_step(model, h, substeps, q1, q2, w1, w2, taus[i, 0],
+                                      taus[i, 1])
+        return q1, q2, w1, w2
+
+    return network, plant
+
+
+def time_network(steps=1000, repeats=5):
+    """Return {'compiled', 'python': [µs per forward + update]}, and whether they agree."""
+    config = NetworkConfig(inputs=7, outputs=3, hidden=6, learning_rates=(0.0,) * 3,
+                           momentum=0.0, init_scale=0.5)
+    us, errors, rates = network_sequence(steps)
+    replay, _ = _compiled_replays()
+    result = {'compiled': [], 'python': []}
+    for i in range(repeats + 1):  # the first, compiling, is not timed
+        net = NeuralNetwork(config)
+        data = type(net.data)(*(np.array(v, dtype=float) for v in net.data))
+        start = time.perf_counter()
+        replay(data, np.array(us), np.array(errors), rates)
+        compiled = (time.perf_counter() - start) / steps * 1e6
+        start = time.perf_counter()
+        for u, e in zip(us, errors):
+            net.forward(u)
+            net.normalized_update(e, rates, 1e-3)
+        python = (time.perf_counter() - start) / steps * 1e6
+        if i:
+            result['compiled'].append(compiled)
+            result['python'].append(python)
+    result['compiled_equals_python'] = (data.w1.tolist(), data.w2.tolist()) == (net.w1, net.w2)
     return result
-
-
-def numpy_plant(config):
-    """Return step(state, tau) -> state: the plant's RK4 with numpy vectors and a 2x2 solve."""
-    arm = Plant(config).arm
-    friction, wall = config.friction, config.wall
-    viscous, coulomb = np.array(friction.viscous), np.array(friction.coulomb)
-    h = config.period / config.substeps
-
-    def derivative(s, tau):
-        q1, q2, qd1, qd2 = s
-        d11, d12, d22 = arm.inertia_terms(q2)
-        bias = np.array(arm.bias_terms(q1, q2, qd1, qd2))
-        qd = s[2:]
-        tau_f = viscous * qd + coulomb * np.tanh(qd / friction.velocity_scale)
-        x, y, j11, j12, j21, j22 = arm.kinematics(q1, q2)
-        jac = np.array([[j11, j12], [j21, j22]])
-        tau_e = jac.T @ np.array(wall.contact_force(x, y))
-        qdd = np.linalg.solve(np.array([[d11, d12], [d12, d22]]), tau - bias - tau_f - tau_e)
-        return np.concatenate((qd, qdd))
-
-    def step(state, tau):
-        s = np.asarray(state, dtype=float)
-        tau = np.asarray(tau, dtype=float)
-        for _ in range(config.substeps):
-            k1 = derivative(s, tau)
-            k2 = derivative(s + 0.5 * h * k1, tau)
-            k3 = derivative(s + 0.5 * h * k2, tau)
-            k4 = derivative(s + h * k3, tau)
-            s = s + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return s
-
-    return step
 
 
 def time_plant(steps=500, repeats=5):
-    """Return {'c': [...], 'python': [...], 'numpy': [...]} µs per control step, deviations."""
+    """Return {'compiled', 'python': [µs per control step]}, and whether they agree."""
     config = scenario('compensated').plant
     taus = [(20.0 * math.sin(0.01 * k), 5.0 * math.cos(0.013 * k)) for k in range(steps)]
-    result = {'c': [], 'python': [], 'numpy': []}
-    for _ in range(repeats):
-        plants = {}
-        for kernel in ('c', 'python'):
-            plant = plants[kernel] = Plant(config, kernel=kernel)
-            start = time.perf_counter()
-            for tau in taus:
-                plant.step(tau)
-            result[kernel].append((time.perf_counter() - start) / steps * 1e6)
-        step, state = numpy_plant(config), Plant(config).state
+    _, replay = _compiled_replays()
+    result = {'compiled': [], 'python': []}
+    for i in range(repeats + 1):  # the first, compiling, is not timed
+        plant = Plant(config)
+        h = config.period / config.substeps
+        start = time.perf_counter()
+        state = replay(plant.model, h, config.substeps, plant.state, np.array(taus))
+        compiled = (time.perf_counter() - start) / steps * 1e6
         start = time.perf_counter()
         for tau in taus:
-            state = step(state, tau)
-        result['numpy'].append((time.perf_counter() - start) / steps * 1e6)
-    result['numpy_max_deviation'] = float(np.max(np.abs(np.array(plant.state) - state)))
-    result['c_equals_python'] = plants['c'].state == plants['python'].state
+            plant.step(tau)
+        python = (time.perf_counter() - start) / steps * 1e6
+        if i:
+            result['compiled'].append(compiled)
+            result['python'].append(python)
+    result['compiled_equals_python'] = state == plant.state
     return result
 
 
-def run(duration=5.0, repeats=5, plant_steps=500):
+def run(duration=5.0, repeats=5, plant_steps=500, compile_time=True):
     """Run all core benchmarks; return a JSON-able dict of summaries."""
-    core = time_core(duration, repeats)
-    network = time_network(duration, repeats)
+    core, same = time_core(duration, repeats)
+    network = time_network(max(plant_steps, 10), repeats)
     plant = time_plant(plant_steps, repeats)
-    return {
-        'duration': duration, 'repeats': repeats,
-        'core_us': summary(core['c']), 'core_python_plant_us': summary(core['python']),
-        'nn_us': summary(network['c']), 'nn_python_us': summary(network['python']),
-        'nn_numpy_us': summary(network['numpy']), 'nn_c_equals_python': network['c_equals_python'],
-        'nn_numpy_max_deviation': network['numpy_max_deviation'],
-        'plant_us': summary(plant['c']), 'plant_python_us': summary(plant['python']),
-        'plant_numpy_us': summary(plant['numpy']),
-        'plant_c_equals_python': plant['c_equals_python'],
-        'plant_numpy_max_deviation': plant['numpy_max_deviation'],
-    }
+    result = {'duration': duration, 'repeats': repeats}
+    for name in SCENARIOS:
+        prefix = 'core' if name == 'compensated' else 'core_uncompensated'
+        result[f'{prefix}_us'] = summary(core[name, 'fused'])
+        result[f'{prefix}_python_us'] = summary(core[name, 'python'])
+        result[f'{prefix}_ratio'] = (statistics.median(core[name, 'python'])
+                                     / statistics.median(core[name, 'fused']))
+        result[f'{prefix}_fused_equals_python'] = same[name]
+    result.update({
+        'nn_us': summary(network['compiled']), 'nn_python_us': summary(network['python']),
+        'nn_compiled_equals_python': network['compiled_equals_python'],
+        'plant_us': summary(plant['compiled']), 'plant_python_us': summary(plant['python']),
+        'plant_compiled_equals_python': plant['compiled_equals_python'],
+    })
+    if compile_time:
+        result['compile_s'], result['cached_s'] = time_compile()
+    return result
 
 
 def emit_json(result, output=None):
@@ -237,11 +206,13 @@ def main(args=None):
     parser.add_argument('--duration', type=float, default=5.0, help='sim time per run [s]')
     parser.add_argument('--repeats', type=int, default=5)
     parser.add_argument('--plant-steps', type=int, default=500)
+    parser.add_argument('--no-compile', action='store_true',
+                        help='skip timing the first compilation (two fresh processes)')
     parser.add_argument('--output', help='JSON file to write (default: stdout only)')
     ns = parser.parse_args(args)
     if not ns.duration > 0.0 or ns.repeats < 1 or ns.plant_steps < 1:
         parser.error('--duration must be > 0, --repeats and --plant-steps >= 1')
-    result = run(ns.duration, ns.repeats, ns.plant_steps)
+    result = run(ns.duration, ns.repeats, ns.plant_steps, not ns.no_compile)
     emit_json(result, ns.output)
     return 0
 

@@ -4,10 +4,13 @@
 multiproc_recorded.json, floor.json, rt.json, twohost.json, recorder.json and memory.txt
 (whichever exist; a
 missing figure reads n/a in the table and nan or -1 in the BENCH line) and prints a markdown
-table against the targets of issues 8 and 14, then
+table against the targets of issues 8, 14 and 22, then
 
-``BENCH core_us=<float> nn_us=<float> inproc_us=<float> ratio=<float> multiproc_rtf=<float>
-rt_missed=<int> rt_p99_ms=<float>`` as its last line.
+``BENCH core_us=<float> core_python_us=<float> core_ratio=<float>
+core_uncompensated_us=<float> nn_us=<float> inproc_us=<float> ratio=<float>
+multiproc_rtf=<float> rt_missed=<int> rt_p99_ms=<float>`` as its last line (core_us: the
+fused path on 'compensated'; core_python_us: the python path in the same run; core_ratio:
+their ratio).
 """
 
 import json
@@ -18,9 +21,10 @@ import re
 import sys
 
 PERIOD_US = 5000.0
-BENCH_KEYS = ('core_us', 'nn_us', 'inproc_us', 'ratio', 'multiproc_rtf', 'rt_missed',
-              'rt_p99_ms')
-BENCH_LINE = re.compile(r'^BENCH core_us=\S+ nn_us=\S+ inproc_us=\S+ ratio=\S+ '
+BENCH_KEYS = ('core_us', 'core_python_us', 'core_ratio', 'core_uncompensated_us', 'nn_us',
+              'inproc_us', 'ratio', 'multiproc_rtf', 'rt_missed', 'rt_p99_ms')
+BENCH_LINE = re.compile(r'^BENCH core_us=\S+ core_python_us=\S+ core_ratio=\S+ '
+                        r'core_uncompensated_us=\S+ nn_us=\S+ inproc_us=\S+ ratio=\S+ '
                         r'multiproc_rtf=\S+ rt_missed=-?\d+ rt_p99_ms=\S+$')
 
 
@@ -84,8 +88,12 @@ def figures(directory):
     alone = [us for us in (_median(graph, 'events_us'), _median(graph, 'single_us'))
              if not math.isnan(us)]
     inproc_us = min(alone) if alone else math.nan
+    core_python_us = _median(core, 'core_python_us')
     bench = {
-        'core_us': core_us, 'nn_us': nn_us, 'inproc_us': inproc_us,
+        'core_us': core_us, 'core_python_us': core_python_us,
+        'core_ratio': core_python_us / core_us if core_us > 0 else math.nan,
+        'core_uncompensated_us': _median(core, 'core_uncompensated_us'),
+        'nn_us': nn_us, 'inproc_us': inproc_us,
         'ratio': inproc_us / core_us if core_us > 0 else math.nan,
         'multiproc_rtf': float(multi['rtf']) if multi else math.nan,
         'rt_missed': int(rt['missed_commands']) if rt else -1,
@@ -104,29 +112,44 @@ def figures(directory):
         s = data[key]
         return f' ({s["min"]:.1f}-{s["max"]:.1f}, n={s["n"]})'
 
-    def same(data, key):
+    def same(data, key, what='the Python kernels'):
         if not data or key not in data:
             return ''
-        return ' (bit for bit the Python kernel: ' + ('yes' if data[key] else '**NO**') + ')'
+        return f' (bit for bit {what}: ' + ('yes' if data[key] else '**NO**') + ')'
 
-    rows = [('core closed loop, µs/step (compensated; compiled kernels)',
-             f(core_us) + spread(core, 'core_us'), '≤ 50',
-             ok(None if math.isnan(core_us) else core_us <= 50.0)),
-            ('core closed loop, µs/step (Python plant kernel, compiled network)',
-             f(_median(core, 'core_python_plant_us')), '', ''),
-            ('network forward+update, µs: compiled kernel (_network.c)',
-             f(nn_us, '%.2f') + spread(core, 'nn_us') + same(core, 'nn_c_equals_python'),
-             '≤ 10', ok(None if math.isnan(nn_us) else nn_us <= 10.0)),
-            ('network forward+update, µs: scalar Python kernel',
+    def target(value, limit, above=False):
+        return ok(None if math.isnan(value) else (value >= limit if above else value <= limit))
+
+    uncompensated = bench['core_uncompensated_us']
+    ratio_uncompensated = _median(core, 'core_uncompensated_ratio')
+    rows = [('core closed loop, µs/step (compensated; fused path: numba, nnref.core.fused)',
+             f(core_us) + spread(core, 'core_us')
+             + same(core, 'core_fused_equals_python', 'the python path'), '≤ 15',
+             target(core_us, 15.0)),
+            ('core closed loop, µs/step (compensated; python path: the objects, as the nodes)',
+             f(core_python_us) + spread(core, 'core_python_us'), '', ''),
+            ('core closed loop, python path / fused path (compensated, same run)',
+             f(bench['core_ratio']), '≥ 3.5', target(bench['core_ratio'], 3.5, above=True)),
+            ("core closed loop, µs/step (uncompensated 'uncertain'; fused path)",
+             f(uncompensated) + spread(core, 'core_uncompensated_us')
+             + same(core, 'core_uncompensated_fused_equals_python', 'the python path'),
+             '≤ 10', target(uncompensated, 10.0)),
+            ("core closed loop, µs/step (uncompensated 'uncertain'; python path; ratio)",
+             f(_median(core, 'core_uncompensated_python_us'))
+             + f'; {f(ratio_uncompensated)}x', '', ''),
+            ('fused path, first run in a fresh process: empty numba cache (compiles) / cached, s',
+             f(_median(core, 'compile_s')) + ' / ' + f(_median(core, 'cached_s'), '%.2f'), '',
+             ''),
+            ('network forward+update, µs: compiled kernels (the fused path)',
+             f(nn_us, '%.2f') + spread(core, 'nn_us') + same(core, 'nn_compiled_equals_python'),
+             '≤ 10', target(nn_us, 10.0)),
+            ('network forward+update, µs: Python kernels (the compensator node)',
              f(_median(core, 'nn_python_us'), '%.2f'), '', ''),
-            ('network forward+update, µs: numpy', f(_median(core, 'nn_numpy_us'), '%.2f'),
+            ('plant step (10 RK4 sub-steps), µs: compiled kernel',
+             f(_median(core, 'plant_us'), '%.2f') + same(core, 'plant_compiled_equals_python'),
              '', ''),
-            ('plant step (10 RK4 sub-steps), µs: compiled kernel (_rk4.c)',
-             f(_median(core, 'plant_us'), '%.2f') + same(core, 'plant_c_equals_python'),
-             '', ''),
-            ('plant step, µs: scalar Python kernel', f(_median(core, 'plant_python_us')), '', ''),
-            ('plant step, µs: numpy vectors + 2x2 solve',
-             f(_median(core, 'plant_numpy_us')), '', '')]
+            ('plant step, µs: Python kernel (the plant node)',
+             f(_median(core, 'plant_python_us')), '', '')]
     for key, name in (('single', 'SingleThreadedExecutor'), ('events', 'EventsExecutor')):
         for suffix, what in (('', 'graph alone'), ('_probe', 'with the recording probe')):
             us = _median(graph, f'{key}{suffix}_us')
@@ -141,19 +164,18 @@ def figures(directory):
                  f'{f(floor_us, "%.0f")} ({f(floor_rtf)}x)', '', ''))
     over_floor = inproc_us / floor_us if floor_us > 0 else math.nan
     rows.append(('ratio in-process graph (best executor, graph alone) / messaging floor '
-                 '(issue 14)', f(over_floor, '%.2f'), '≤ 1.3',
-                 ok(None if math.isnan(over_floor) else over_floor <= 1.3)))
+                 "(issue 14's target ≤ 1.3 retired by issue 22: rclpy's floor)",
+                 f(over_floor, '%.2f'), '', ''))
     rows.append(('ratio in-process graph / core (best executor, graph alone; the retired '
                  'target was ≤ 3, below the messaging floor)', f(bench['ratio']), '', ''))
-    for data, what, target in ((multi, 'graph alone', ''),
-                               (multi_rec, 'with the recorder', '≥ 3x')):
+    for data, what in ((multi, 'graph alone'),
+                       (multi_rec, 'with the recorder (the target ≥ 3x retired by issue 22)')):
         label = f'multi-process lockstep graph, {what}: µs/step (x real time)'
         if data:
             rows.append((label, f'{data["us_per_step"]:.0f} ({data["rtf"]:.2f}x, '
-                         f'{data["steps"]} steps)', target,
-                         ok(data['rtf'] >= 3.0) if target else ''))
+                         f'{data["steps"]} steps)', '', ''))
         else:
-            rows.append((label, 'n/a', target, ''))
+            rows.append((label, 'n/a', '', ''))
     if floor:
         rows.append((f'machine floor: bare {floor["rate"]:.0f} Hz loop ({floor["policy"]}), '
                      'wake-up lateness p50 / p99 / max, ms',

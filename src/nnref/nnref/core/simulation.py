@@ -198,6 +198,25 @@ def fused_unavailable(scenario):
     return None
 
 
+def prepare_fused(scenarios):
+    """Compile (or load from the cache) the fused loop of every law of ``scenarios``.
+
+    Run once before starting worker processes, so that they load the cache instead of each
+    compiling the same loops. Returns the number of loops, 0 where numba is missing.
+    """
+    ready = set()
+    for sc in scenarios:
+        method = sc.compensator.method if sc.compensator else ''
+        if method in ready or fused_unavailable(sc) is not None:
+            continue
+        try:
+            simulate(sc, sc.plant.period, path='fused')
+        except (ArithmeticError, ValueError):
+            continue  # a scenario that cannot run: its own run reports why; try another
+        ready.add(method)
+    return len(ready)
+
+
 def simulate(scenario, duration=5.0, path='auto'):
     """Run ``scenario`` for ``duration`` seconds of sim time and return a SimulationResult.
 

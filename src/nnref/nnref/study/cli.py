@@ -4,8 +4,10 @@ Runs the study of SPEC (see ``nnref.study.spec``) on an embedded Dask LocalClust
 process per core), on an existing cluster (``--scheduler tcp://host:8786``) or serially in this
 process (``--serial``), with a progress bar on stderr. Writes to DIR (default
 bags/study/<spec name>/): ``runs.csv`` (one row per run), ``summary.md`` (verdict per condition
-and method), ``figures/`` and ``timing.json`` (wall times: the only output that depends on the
-machine). A bad spec or option is one line on stderr and exit 2.
+and method), ``figures/`` and ``timing.json`` (wall and CPU times, µs per simulated step: the
+only output that depends on the machine). A bad spec or option is one line on stderr and exit 2.
+Before the workers start, the fused closed loop of every law in the study is compiled (or
+loaded from numba's cache) here once, so that the workers load it from the cache.
 """
 
 import argparse
@@ -15,6 +17,7 @@ import signal
 import sys
 import time
 
+from nnref.core.simulation import fused_unavailable, prepare_fused
 from nnref.study.measures import failed_run, plot_series, run_simulation
 from nnref.study.plan import canonical, plan_runs, simulation_key, unique_simulations
 from nnref.study.publish import publish, published_figures
@@ -147,6 +150,19 @@ def _outputs(spec, runs, keys, results, simulations, output):
     return rows, table_path, summary_path
 
 
+def _per_step(tasks, results, wall):
+    """Return the simulated steps and the µs per simulated step (CPU, and wall of the study).
+
+    Also how many simulations ran on the fused path and how many on the python path.
+    """
+    steps = sum(int(round(duration / s.plant.period)) for s, duration in tasks.values())
+    cpu = sum(s for _, s in results.values())
+    fused = sum(1 for s, _ in tasks.values() if fused_unavailable(s) is None)
+    return {'steps': steps, 'cpu_us_per_step': cpu / steps * 1e6 if steps else None,
+            'wall_us_per_step': wall / steps * 1e6 if steps else None,
+            'fused_simulations': fused, 'python_simulations': len(tasks) - fused}
+
+
 def _interrupted(spec, runs, keys, results, simulations, output):
     done = [(r, k) for r, k in zip(runs, keys) if k is None or k in results]
     path = os.path.join(output, 'runs.partial.csv')
@@ -182,6 +198,11 @@ def main(argv=None):
     print(f'[study] {spec.name}: {len(spec.conditions)} conditions, {len(runs)} runs, '
           f'{len(tasks)} distinct simulations, {executor.where}', file=sys.stderr)
     start = time.monotonic()
+    loops = prepare_fused(s for s, _ in tasks.values())
+    prepared = time.monotonic() - start
+    print(f'[study] fast path: {loops} compiled closed loops ready in {prepared:.1f} s',
+          file=sys.stderr)
+    start = time.monotonic()
     results, figures = {}, []
     try:
         with executor:
@@ -204,13 +225,15 @@ def main(argv=None):
     timing = {'wall_s': wall, 'where': executor.where, 'simulations': len(tasks),
               'runs': len(runs), 'cpu_s': sum(s for _, s in results.values()),
               'cpu_s_by_method': _cpu_by_method(runs, keys, results),
-              'figures_s': time.monotonic() - start - wall}
+              'figures_s': time.monotonic() - start - wall, 'prepare_s': prepared,
+              **_per_step(tasks, results, wall)}
     with open(os.path.join(output, 'timing.json'), 'w', encoding='utf-8') as f:
         json.dump(timing, f, indent=2)
         f.write('\n')
     print(verdict_table(spec, rows), end='')
     print(f'[study] {len(runs)} runs ({len(tasks)} simulations) in {wall:.1f} s '
-          f"({timing['cpu_s']:.1f} s of CPU), figures {timing['figures_s']:.1f} s; "
+          f"({timing['cpu_s']:.1f} s of CPU, {timing['cpu_us_per_step'] or 0.0:.1f} us per "
+          f"simulated step), figures {timing['figures_s']:.1f} s; "
           f'{table_path}, {summary_path}'
           + (f', {len(figures)} figures in {figures_dir}' if figures else ''), file=sys.stderr)
     if args.publish:
