@@ -10,7 +10,8 @@ PACKAGE = ROOT / 'src' / 'nnref'
 # Python modules that are not ROS packages -> their rosdep keys.
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'mcap': 'python3-mcap-pip',
-               'mcap_ros2': 'python3-mcap-ros2-support-pip', 'distributed': 'python3-distributed'}
+               'mcap_ros2': 'python3-mcap-ros2-support-pip', 'distributed': 'python3-distributed',
+               'numba': 'python3-numba'}
 # Declared although no module imports it by name: the messages' own dependency.
 INDIRECT = {'std_msgs'}
 

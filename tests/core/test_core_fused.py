@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from nnref.core.friction import JointFriction
-from nnref.core.kernel import dot
+from nnref.core.kernel import column_dot, dot, sum_of_squares
 from nnref.core.laws import registry
 from nnref.core.laws.base import Law
 from nnref.core.model import TwoLinkParameters
@@ -65,18 +65,29 @@ def assert_same_run(a, b):
         assert getattr(a.outcome, f.name) == getattr(b.outcome, f.name), f.name
 
 
-def test_dot_adds_as_sum_does(jit):
-    """dot() equals sum(map(mul, a, b)) exactly (the Neumaier sum of 3.12+ included)."""
-    compiled = jit(dot)
+def test_compiled_sums_add_as_sum_does(jit):
+    """The compiled dot, column_dot and sum_of_squares equal CPython's sum exactly.
+
+    Terms over 32 decades, cancelling ones, -0.0: the Neumaier sum of 3.12+ included.
+    """
+    compiled = [jit(lambda a, b: dot(a, b)), jit(lambda a, rows, i: column_dot(a, rows, i)),
+                jit(lambda rows, more: sum_of_squares(rows, more))]
     rng = random.Random(4)
-    for _ in range(3000):
-        n = rng.randint(1, 12)
+    for _ in range(2000):
+        n, m = rng.randint(1, 12), rng.randint(1, 5)
         a = [rng.uniform(-1.0, 1.0) * 10.0 ** rng.randint(-16, 16) for _ in range(n)]
         b = [rng.choice((1.0, -1.0, 0.5, rng.uniform(-2.0, 2.0))) for _ in range(n)]
+        rows = [[rng.choice((x, -x, 1e-300)) for x in b] for _ in range(m)]
         expected = sum(x * y for x, y in zip(a, b))
-        assert dot(a, b, n) == expected
-        assert compiled(np.array(a), np.array(b), n) == expected
-    assert math.copysign(1.0, dot([-0.0], [1.0], 1)) == 1.0  # sum() of [-0.0] is 0.0
+        assert dot(a, b) == compiled[0](np.array(a), np.array(b)) == expected
+        i = rng.randrange(n)
+        expected = sum(x * row[i] for x, row in zip(a, rows))
+        assert column_dot(a[:m], rows, i) == compiled[1](np.array(a[:m]), np.array(rows), i)
+        assert column_dot(a[:m], rows, i) == expected
+        expected = sum(sum(x * x for x in row) for row in [a] + rows)
+        assert sum_of_squares([a], rows) == compiled[2](np.array([a]), np.array(rows))
+        assert sum_of_squares([a], rows) == expected
+    assert math.copysign(1.0, compiled[0](np.array([-0.0]), np.array([1.0]))) == 1.0
 
 
 @pytest.mark.parametrize('wall', list(WALLS.values()), ids=list(WALLS))

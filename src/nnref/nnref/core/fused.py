@@ -13,12 +13,13 @@ cache is stamped with a hash of the source files of all kernels (``kernel.source
 editing any kernel recompiles. The ROS nodes never import this module.
 """
 
+import inspect
 import math
 from types import FunctionType
 
 import numba
 from numba.core import caching
-from numba.extending import register_jitable
+from numba.extending import overload, register_jitable
 import numpy as np
 
 from nnref.core import kernel as kernels
@@ -60,6 +61,17 @@ def register(function):
 
 for _function in kernels.KERNELS:
     register(_function)
+
+
+def _typer(function, equivalent):
+    def typer(*args):
+        return equivalent
+    typer.__signature__ = inspect.signature(function)
+    return typer
+
+
+for _function, _equivalent in kernels.COMPILED.items():
+    overload(_function)(_typer(_function, _equivalent))
 
 COLUMNS = 29
 """Values per row of ``run``'s output: the series of ``SimulationResult`` in SERIES order."""

@@ -9,18 +9,25 @@ ROS node runs: no numba import, nothing to compile). ``nnref.core.fused`` (the f
 ``simulate(path='fused')``) registers every kernel with numba when it is imported
 (``register_all``), so the same bodies are compiled into its closed loop.
 
-``dot`` is the one sum of products of the kernels: it adds like CPython's ``sum`` of floats
-(plain left-to-right addition up to 3.11, Neumaier's compensated addition from 3.12), so a
-kernel that replaces ``sum(map(mul, a, b))`` keeps its result bit for bit.
+Sums of products are the exception: their reference is CPython's ``sum`` (``dot``,
+``column_dot``, ``sum_of_squares``: ``sum(map(mul, ...))`` as the code always had, fast in
+CPython), and numba compiles an equivalent (``compiled_as``, registered by ``fused`` in their
+place) that adds exactly as ``sum`` adds floats: plain left-to-right addition up to 3.11,
+Neumaier's compensated addition from 3.12 (tests/core/test_core_fused.py checks them against
+``sum``).
 """
 
 import hashlib
+from itertools import chain
 import math
+from operator import mul
 import os
 import sys
 
 KERNELS = []
 """Every function decorated with ``kernel``, in definition order."""
+COMPILED = {}
+"""{sum function: its compiled equivalent} (``compiled_as``)."""
 NEUMAIER = sys.version_info >= (3, 12)
 """CPython's ``sum`` of floats is compensated (Neumaier) from 3.12 on."""
 
@@ -29,6 +36,29 @@ def kernel(function):
     """Mark ``function`` as a kernel (module docstring); return it unchanged."""
     KERNELS.append(function)
     return function
+
+
+def compiled_as(function):
+    """Declare the decorated kernel the compiled equivalent of the plain ``function``."""
+    def register(equivalent):
+        COMPILED[function] = kernel(equivalent)
+        return equivalent
+    return register
+
+
+def dot(a, b):
+    """Return the sum of the products a[i] * b[i] (``sum``)."""
+    return sum(map(mul, a, b))
+
+
+def column_dot(a, rows, i):
+    """Return the sum of the products a[j] * rows[j][i] (``sum``)."""
+    return sum(map(mul, a, [row[i] for row in rows]))
+
+
+def sum_of_squares(rows, more_rows):
+    """Return the sum over the rows of both matrices of each row's sum of squares (``sum``)."""
+    return sum(sum(map(mul, row, row)) for row in chain(rows, more_rows))
 
 
 @kernel
@@ -52,12 +82,29 @@ def sum_end(f, c):
     return f
 
 
-@kernel
-def dot(a, b, n):
-    """Return sum(a[i] * b[i] for i < n), n >= 1, added exactly as CPython's ``sum`` adds."""
+@compiled_as(dot)
+def _dot(a, b):
     f, c = 0.0 + a[0] * b[0], 0.0  # sum() starts from the int 0: 0 + x (-0.0 becomes 0.0)
-    for i in range(1, n):
+    for i in range(1, len(a)):
         f, c = sum_add(f, c, a[i] * b[i])
+    return sum_end(f, c)
+
+
+@compiled_as(column_dot)
+def _column_dot(a, rows, i):
+    f, c = 0.0 + a[0] * rows[0][i], 0.0
+    for j in range(1, len(a)):
+        f, c = sum_add(f, c, a[j] * rows[j][i])
+    return sum_end(f, c)
+
+
+@compiled_as(sum_of_squares)
+def _sum_of_squares(rows, more_rows):
+    f, c = 0.0 + _dot(rows[0], rows[0]), 0.0
+    for i in range(1, len(rows)):
+        f, c = sum_add(f, c, _dot(rows[i], rows[i]))
+    for j in range(len(more_rows)):
+        f, c = sum_add(f, c, _dot(more_rows[j], more_rows[j]))
     return sum_end(f, c)
 
 

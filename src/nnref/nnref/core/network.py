@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import math
 import random
 
-from nnref.core.kernel import dot, kernel, sum_add, sum_end
+from nnref.core.kernel import column_dot, dot, kernel, sum_of_squares
 from nnref.core.laws.base import check_format, numbers
 from nnref.core.schema import check, param
 
@@ -35,12 +35,7 @@ def weight_norm(w1, w2):
 
     As ``math.sqrt(sum(sum(map(mul, row, row)) for row in chain(w1, w2)))``, bit for bit.
     """
-    f, c = 0.0 + dot(w1[0], w1[0], len(w1[0])), 0.0
-    for i in range(1, len(w1)):
-        f, c = sum_add(f, c, dot(w1[i], w1[i], len(w1[i])))
-    for j in range(len(w2)):
-        f, c = sum_add(f, c, dot(w2[j], w2[j], len(w2[j])))
-    return math.sqrt(sum_end(f, c))
+    return math.sqrt(sum_of_squares(w1, w2))
 
 
 @kernel
@@ -51,10 +46,10 @@ def forward(net, u):
         net.ub[k] = u[k]
     net.ub[n_in] = 1.0
     for i in range(n_hidden):
-        net.hb[i] = math.tanh(0.5 * dot(net.w1[i], net.ub, n_in + 1))  # f of eq. (26)
+        net.hb[i] = math.tanh(0.5 * dot(net.w1[i], net.ub))  # f of eq. (26)
     net.hb[n_hidden] = 1.0
     for j in range(len(net.phi)):
-        net.phi[j] = dot(net.w2[j], net.hb, n_hidden + 1)
+        net.phi[j] = dot(net.w2[j], net.hb)
     net.flags[0] = 1.0
 
 
@@ -63,12 +58,12 @@ def nlms_steps(net, errors, rates, eps):
     """Put the per-output steps of ``NeuralNetwork.normalized_update`` into ``net.ev``."""
     ub, hb, back = net.ub, net.hb, net.back
     n_hidden = len(hb) - 1
-    uu, hh = dot(ub, ub, len(ub)), dot(hb, hb, n_hidden + 1)
+    uu, hh = dot(ub, ub), dot(hb, hb)
     for j in range(len(net.ev)):
         row = net.w2[j]
         for i in range(n_hidden):
             back[i] = row[i] * (0.5 * (1.0 - hb[i] * hb[i]))  # d phi_j / d h_i times f'(a_i)
-        net.ev[j] = rates[j] * errors[j] / (eps + hh + uu * dot(back, back, n_hidden))
+        net.ev[j] = rates[j] * errors[j] / (eps + hh + uu * dot(back, back))
 
 
 @kernel
@@ -80,10 +75,7 @@ def momentum_step(net, alpha):
     # Back-propagated signal at each hidden unit, with the pre-update output weights: column
     # i of W2 dotted with ev (the bias column, last, is not back-propagated).
     for i in range(n_hidden - 1):
-        f, c = 0.0 + ev[0] * w2[0][i], 0.0
-        for j in range(1, n_out):
-            f, c = sum_add(f, c, ev[j] * w2[j][i])
-        delta[i] = 0.5 * (1.0 - hb[i] * hb[i]) * sum_end(f, c)
+        delta[i] = 0.5 * (1.0 - hb[i] * hb[i]) * column_dot(ev, w2, i)
     for j in range(n_out):
         e, row, drow = ev[j], w2[j], dw2[j]
         for i in range(n_hidden):
