@@ -57,7 +57,11 @@ def same_result(a, b):
 
 
 def time_core(duration=5.0, repeats=5):
-    """Return {(name, path): [µs per control step, ...]} and {name: paths agree}."""
+    """Return {(name, path, clock): [µs per control step, ...]} and {name: paths agree}.
+
+    clock: 'wall' (perf_counter) or 'cpu' (this process's CPU time: on a shared machine the
+    wall time also counts the time other processes had the CPU).
+    """
     out, same = {}, {}
     for name, preset in SCENARIOS.items():
         sc = scenario(preset)
@@ -65,12 +69,13 @@ def time_core(duration=5.0, repeats=5):
         runs = {}
         for path in ('fused', 'python'):  # warm-up (compilation, first calls), not timed
             simulate(sc, min(duration, 0.25), path=path)
-            out[name, path] = []
+            out[name, path, 'wall'], out[name, path, 'cpu'] = [], []
         for _ in range(repeats):  # interleaved, so that both see the same machine load
             for path in ('fused', 'python'):
-                start = time.perf_counter()
+                start, cpu = time.perf_counter(), time.process_time()
                 runs[path] = simulate(sc, duration, path=path)
-                out[name, path].append((time.perf_counter() - start) / steps * 1e6)
+                out[name, path, 'wall'].append((time.perf_counter() - start) / steps * 1e6)
+                out[name, path, 'cpu'].append((time.process_time() - cpu) / steps * 1e6)
         same[name] = same_result(runs['fused'], runs['python'])
     return out, same
 
@@ -174,10 +179,12 @@ def run(duration=5.0, repeats=5, plant_steps=500, compile_time=True):
     result = {'duration': duration, 'repeats': repeats}
     for name in SCENARIOS:
         prefix = 'core' if name == 'compensated' else 'core_uncompensated'
-        result[f'{prefix}_us'] = summary(core[name, 'fused'])
-        result[f'{prefix}_python_us'] = summary(core[name, 'python'])
-        result[f'{prefix}_ratio'] = (statistics.median(core[name, 'python'])
-                                     / statistics.median(core[name, 'fused']))
+        for clock, suffix in (('wall', 'us'), ('cpu', 'cpu_us')):
+            fused, python = core[name, 'fused', clock], core[name, 'python', clock]
+            result[f'{prefix}_{suffix}'] = summary(fused)
+            result[f'{prefix}_python_{suffix}'] = summary(python)
+            result[f'{prefix}_ratio{"" if clock == "wall" else "_cpu"}'] = (
+                statistics.median(python) / statistics.median(fused))
         result[f'{prefix}_fused_equals_python'] = same[name]
     result.update({
         'nn_us': summary(network['compiled']), 'nn_python_us': summary(network['python']),

@@ -130,6 +130,13 @@ def figures(directory):
              f(core_python_us) + spread(core, 'core_python_us'), '', ''),
             ('core closed loop, python path / fused path (compensated, same run)',
              f(bench['core_ratio']), '≥ 3.5', target(bench['core_ratio'], 3.5, above=True)),
+            ('core closed loop, CPU µs/step of the process, fused / python / ratio '
+             '(compensated; uncompensated)',
+             f'{f(_median(core, "core_cpu_us"))} / {f(_median(core, "core_python_cpu_us"))} / '
+             f'{f(_median(core, "core_ratio_cpu"))}; '
+             f'{f(_median(core, "core_uncompensated_cpu_us"))} / '
+             f'{f(_median(core, "core_uncompensated_python_cpu_us"))} / '
+             f'{f(_median(core, "core_uncompensated_ratio_cpu"))}', '', ''),
             ("core closed loop, µs/step (uncompensated 'uncertain'; fused path)",
              f(uncompensated) + spread(core, 'core_uncompensated_us')
              + same(core, 'core_uncompensated_fused_equals_python', 'the python path'),

@@ -133,6 +133,27 @@ class NetworkConfig:
                              f'output), got {len(self.learning_rates)}')
 
 
+@kernel
+def restart(net, w1, w2):
+    """Put the weights back to (w1, w2), with no momentum memory and no forward pass."""
+    for i in range(len(net.w1)):
+        for k in range(len(net.w1[i])):
+            net.w1[i][k], net.dw1[i][k] = w1[i][k], 0.0
+    for j in range(len(net.w2)):
+        for i in range(len(net.w2[j])):
+            net.w2[j][i], net.dw2[j][i] = w2[j][i], 0.0
+    net.flags[0] = 0.0
+
+
+@kernel
+def network_health(p, st):
+    """Return the Frobenius norm of the weights of a law whose state holds its network ``net``.
+
+    The ``health`` kernel of the laws with a network (``laws.base.LawKernel``).
+    """
+    return weight_norm(st.net.w1, st.net.w2)
+
+
 class NeuralNetwork:
     """phi = W2 [f(W1 [u; 1]); 1] with f of eq. (26), linear outputs.
 

@@ -93,6 +93,14 @@ class LawKernel(NamedTuple):
     reset: Callable
 
 
+@kernel
+def clear(misc, scale_index, scale):
+    """Zero a law's misc state, then put the gain scale at ``scale_index`` (a reset)."""
+    for i in range(len(misc)):
+        misc[i] = 0.0
+    misc[scale_index] = scale
+
+
 def arrays(state):
     """Return a law state (a namedtuple of lists, nested ones too) with float64 arrays."""
     return type(state)(*(arrays(v) if isinstance(v, tuple) else np.array(v, dtype=np.float64)

@@ -30,6 +30,7 @@ import random
 from nnref.core.kernel import kernel
 from nnref.core.laws.base import (
     arrays,
+    clear,
     CONTACT,
     FD,
     FX,
@@ -47,10 +48,11 @@ from nnref.core.laws.base import (
 from nnref.core.network import (
     forward,
     momentum_step,
+    network_health,
     NetworkConfig,
     NeuralNetwork,
     nlms_steps,
-    weight_norm,
+    restart,
 )
 from nnref.core.schema import check, param
 
@@ -150,9 +152,10 @@ def fill_inputs(u, s, scaling, direction_scale):
         u[6] = math.tanh(s[RVY] / direction_scale)
 
 
-NnrefState = namedtuple('NnrefState', 'net u prev misc w1')
+NnrefState = namedtuple('NnrefState', 'net u prev misc w1 w2')
 """The state of nnref's law for its kernels: the network (``NetworkData``), its input, the
-previous sample (a sample tuple), misc (``MISC``) and W1's initial random features."""
+previous sample (a sample tuple), misc (``MISC``) and the initial weights (W1 random
+features, W2 zero)."""
 MISC = ('has_previous', 'force_output', 'theta_p', 'theta_f', 'scale', 'signal_p', 'signal_f')
 HAS_PREVIOUS, FORCE_OUTPUT, THETA_P, THETA_F, SCALE, SIGNAL_P, SIGNAL_F = range(len(MISC))
 
@@ -203,25 +206,10 @@ def nnref_step(p, st, s, learn):
 
 
 @kernel
-def nnref_health(p, st):
-    """Return the Frobenius norm of the network's weights."""
-    return weight_norm(st.net.w1, st.net.w2)
-
-
-@kernel
 def nnref_reset(p, st, scale):
     """Return to the initial state (W1 the initial features, the rest zero), gains x scale."""
-    net = st.net
-    for i in range(len(net.w1)):
-        for k in range(len(net.w1[i])):
-            net.w1[i][k], net.dw1[i][k] = st.w1[i][k], 0.0
-    for j in range(len(net.w2)):
-        for i in range(len(net.w2[j])):
-            net.w2[j][i], net.dw2[j][i] = 0.0, 0.0
-    net.flags[0] = 0.0
-    for i in range(len(st.misc)):
-        st.misc[i] = 0.0
-    st.misc[SCALE] = scale
+    restart(st.net, st.w1, st.w2)
+    clear(st.misc, SCALE, scale)
 
 
 class NnrefLaw(Law):
@@ -229,7 +217,7 @@ class NnrefLaw(Law):
 
     SECTIONS = {'network': NetworkConfig, 'learning': LearningConfig, 'scaling': InputScaling}
     velocity_channel = True
-    KERNEL = LawKernel(nnref_step, nnref_health, nnref_reset)
+    KERNEL = LawKernel(nnref_step, network_health, nnref_reset)
 
     def __init__(self, config, scale=1.0):
         """Create the network (7 inputs, 3 outputs): W1 random features, W2 zero.
@@ -246,7 +234,7 @@ class NnrefLaw(Law):
         w1 = [[rng.uniform(-s, s) for _ in row] for row in self.network.w1]
         self.network.set_weights(w1, [[0.0] * len(row) for row in self.network.w2])
         self._params = nnref_params(config)
-        self._w1 = [row[:] for row in self.network.w1]
+        self._initial = self.network.weights()
         self._u, self._prev = [0.0] * 7, [0.0] * 15
         self._misc = [0.0] * len(MISC)
         self._misc[SCALE] = scale
@@ -261,7 +249,7 @@ class NnrefLaw(Law):
         self._misc[THETA_P], self._misc[THETA_F] = value
 
     def _state(self):
-        return NnrefState(self.network.data, self._u, self._prev, self._misc, self._w1)
+        return NnrefState(self.network.data, self._u, self._prev, self._misc, *self._initial)
 
     def step(self, sample, learn):
         """Learn from the previous step's residuals if ``learn``; return phi of this step."""

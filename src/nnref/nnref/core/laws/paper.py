@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 from nnref.core.kernel import kernel
 from nnref.core.laws.base import (
     arrays,
+    clear,
     CONTACT,
     FD,
     FX,
@@ -29,7 +30,14 @@ from nnref.core.laws.base import (
     Y,
 )
 from nnref.core.laws.network import fill_inputs, InputScaling, scaling_tuple
-from nnref.core.network import forward, momentum_step, NetworkConfig, NeuralNetwork, weight_norm
+from nnref.core.network import (
+    forward,
+    momentum_step,
+    network_health,
+    NetworkConfig,
+    NeuralNetwork,
+    restart,
+)
 from nnref.core.schema import check, param
 
 CONTACT_SIGNALS = ('force_error', 'force_rate')
@@ -120,25 +128,10 @@ def paper_step(p, st, s, learn):
 
 
 @kernel
-def paper_health(p, st):
-    """Return the Frobenius norm of the network's weights."""
-    return weight_norm(st.net.w1, st.net.w2)
-
-
-@kernel
 def paper_reset(p, st, scale):
     """Return to the initial weights (no momentum, no previous step), rates x scale."""
-    net = st.net
-    for i in range(len(net.w1)):
-        for k in range(len(net.w1[i])):
-            net.w1[i][k], net.dw1[i][k] = st.w1[i][k], 0.0
-    for j in range(len(net.w2)):
-        for i in range(len(net.w2[j])):
-            net.w2[j][i], net.dw2[j][i] = st.w2[j][i], 0.0
-    net.flags[0] = 0.0
-    for i in range(len(st.misc)):
-        st.misc[i] = 0.0
-    st.misc[SCALE] = scale
+    restart(st.net, st.w1, st.w2)
+    clear(st.misc, SCALE, scale)
 
 
 class PaperLaw(Law):
@@ -147,7 +140,7 @@ class PaperLaw(Law):
     SECTIONS = {'network': NetworkConfig, 'training': TrainingSignalConfig,
                 'scaling': InputScaling}
     velocity_channel = False
-    KERNEL = LawKernel(paper_step, paper_health, paper_reset)
+    KERNEL = LawKernel(paper_step, network_health, paper_reset)
 
     def __init__(self, config, scale=1.0):
         """Create the network of ``config.network`` (6 inputs, 2 outputs), rates x scale."""

@@ -21,6 +21,7 @@ from nnref.core.kernel import kernel
 from nnref.core.laws.base import (
     arrays,
     check_format,
+    clear,
     CONTACT,
     FD,
     FX,
@@ -95,9 +96,7 @@ def pi_health(p, st):
 @kernel
 def pi_reset(p, st, scale):
     """Empty the integrals; gains x scale."""
-    for i in range(len(st.misc)):
-        st.misc[i] = 0.0
-    st.misc[SCALE] = scale
+    clear(st.misc, SCALE, scale)
 
 
 @kernel
