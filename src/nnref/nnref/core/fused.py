@@ -89,7 +89,7 @@ class _StampedLocator:
 
     def get_source_stamp(self):
         """Return the hash of every kernel's source file and of this one."""
-        return kernels.source_stamp()
+        return kernels.source_stamp(__file__)
 
 
 class _InTree(_StampedLocator, caching.InTreeCacheLocator):

@@ -113,10 +113,10 @@ def source_files():
     return sorted({os.path.realpath(sys.modules[f.__module__].__file__) for f in KERNELS})
 
 
-def source_stamp():
-    """Return a hash of the contents of every kernel's source file."""
+def source_stamp(*more):
+    """Return a hash of the contents of every kernel's source file (and of the files ``more``)."""
     digest = hashlib.sha256()
-    for path in source_files():
+    for path in source_files() + sorted(os.path.realpath(p) for p in more):
         with open(path, 'rb') as f:
             digest.update(path.encode() + b'\0' + f.read())
     return digest.hexdigest()
