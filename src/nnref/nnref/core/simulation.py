@@ -25,12 +25,14 @@ the same result (tests/core/test_core_fused.py).
 
 from collections import deque
 from dataclasses import dataclass, field, fields
+from importlib.util import find_spec
 from typing import Optional
 
 import numpy as np
 
 from nnref.core.compensator import ReferenceCompensator, TRIPS
 from nnref.core.controller import ImpedanceController
+from nnref.core.laws.registry import LAWS
 from nnref.core.plant import diverged, Plant
 from nnref.core.protective_stop import stop_reason
 from nnref.core.reference_guard import REJECTION_REASONS
@@ -184,17 +186,14 @@ class ClosedLoop:
 
 def fused_unavailable(scenario):
     """Return why ``scenario`` cannot run on the fused path, or None when it can."""
-    try:
-        import numba  # noqa: F401 - only to know whether the fast path can be compiled
-    except ImportError:
-        return 'numba is not installed'
     comp = scenario.compensator
     if comp is not None:
-        from nnref.core.laws.registry import LAWS
         if LAWS[comp.method].KERNEL is None:
             return f'the law {comp.method!r} has no kernel (laws.base: KERNEL)'
         if comp.envelope.fallback == 'last_good':
             return "the envelope's fallback 'last_good' restores saved states (object path)"
+    if find_spec('numba') is None:
+        return 'numba is not installed'
     return None
 
 
