@@ -32,10 +32,11 @@ A new law of nnref is one module in this package plus one line in ``registry.BUI
 of another package registers through the entry-point group ``nnref.laws`` (README, "Write your
 own law").
 
-The fast path. A law whose class sets ``KERNEL`` (a ``LawKernel`` of three ``@kernel``
-functions, ``nnref.core.kernel``) and ``kernel_data()`` runs inside the compiled closed loop
-of ``simulate`` (``nnref.core.fused``); its object methods call the same kernels as plain
-Python, so the law is written once. The kernels take ``p`` (a tuple of floats: the law's
+The fast path. A law that is a ``KernelLaw`` (below: ``KERNEL``, a ``LawKernel`` of three
+``@kernel`` functions, ``nnref.core.kernel``; its constants ``params``; its state
+``kernel_state()``) runs inside the compiled closed loop of ``simulate``
+(``nnref.core.fused``); its object methods call the same kernels as plain Python, so the law
+is written once. The kernels take ``p`` (a tuple of floats: the law's
 constants), ``st`` (the law's state: a namedtuple of float containers, changed in place) and
 the sample as ``sample_tuple`` gives it (15 floats, indices ``T`` ... ``CONTACT`` below):
 ``step(p, st, s, learn) -> (phi_p, phi_f)``, ``health(p, st) -> float``,
@@ -160,6 +161,38 @@ class Law(abc.ABC):
     def kernel_data(self):
         """Return (p, st) for ``KERNEL``: the constants and a copy of the state as arrays."""
         raise NotImplementedError(f'{type(self).__name__} has no kernel')
+
+
+class KernelLaw(Law):
+    """A law whose object methods run its kernels (``KERNEL``): written once for both paths.
+
+    A subclass sets ``KERNEL``, ``SIGNALS`` (the indices of its training signal (p, f) in its
+    state's ``misc``) and, in ``__init__``, ``self.params`` (the constants); it defines
+    ``kernel_state()``: its state as the kernels take it (a namedtuple of float lists, with a
+    ``misc`` list), the law's own lists, so the kernels change them in place. ``step``,
+    ``health`` and ``kernel_data`` follow.
+    """
+
+    SIGNALS = (0, 1)
+
+    def kernel_state(self):
+        """Return the law's state for its kernels (the lists themselves, not a copy)."""
+        raise NotImplementedError
+
+    def step(self, sample, learn):
+        """Run the step kernel on this law's state; return phi of this step."""
+        st = self.kernel_state()
+        phi = self.KERNEL.step(self.params, st, sample_tuple(sample), learn)
+        self.training_signal = (st.misc[self.SIGNALS[0]], st.misc[self.SIGNALS[1]])
+        return phi
+
+    def health(self):
+        """Return what the health kernel says of this law's state."""
+        return self.KERNEL.health(self.params, self.kernel_state())
+
+    def kernel_data(self):
+        """Return (params, a copy of the state as float64 arrays) for the fused path."""
+        return self.params, arrays(self.kernel_state())
 
 
 def check_format(state, expected, keys):

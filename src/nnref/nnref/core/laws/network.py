@@ -29,13 +29,12 @@ import random
 
 from nnref.core.kernel import kernel
 from nnref.core.laws.base import (
-    arrays,
     clear,
     CONTACT,
     FD,
     FX,
     gains_tuple,
-    Law,
+    KernelLaw,
     LawKernel,
     RAY,
     residuals,
@@ -212,12 +211,13 @@ def nnref_reset(p, st, scale):
     clear(st.misc, SCALE, scale)
 
 
-class NnrefLaw(Law):
+class NnrefLaw(KernelLaw):
     """nnref's law: impedance residuals, trackers, a normalized-LMS network (module doc)."""
 
     SECTIONS = {'network': NetworkConfig, 'learning': LearningConfig, 'scaling': InputScaling}
     velocity_channel = True
     KERNEL = LawKernel(nnref_step, network_health, nnref_reset)
+    SIGNALS = (SIGNAL_P, SIGNAL_F)
 
     def __init__(self, config, scale=1.0):
         """Create the network (7 inputs, 3 outputs): W1 random features, W2 zero.
@@ -233,7 +233,7 @@ class NnrefLaw(Law):
         s = lc.feature_scale
         w1 = [[rng.uniform(-s, s) for _ in row] for row in self.network.w1]
         self.network.set_weights(w1, [[0.0] * len(row) for row in self.network.w2])
-        self._params = nnref_params(config)
+        self.params = nnref_params(config)
         self._initial = self.network.weights()
         self._u, self._prev = [0.0] * 7, [0.0] * 15
         self._misc = [0.0] * len(MISC)
@@ -248,22 +248,9 @@ class NnrefLaw(Law):
     def theta(self, value):
         self._misc[THETA_P], self._misc[THETA_F] = value
 
-    def _state(self):
+    def kernel_state(self):
+        """Return the ``NnrefState`` of this law (its own lists)."""
         return NnrefState(self.network.data, self._u, self._prev, self._misc, *self._initial)
-
-    def step(self, sample, learn):
-        """Learn from the previous step's residuals if ``learn``; return phi of this step."""
-        phi = nnref_step(self._params, self._state(), sample_tuple(sample), learn)
-        self.training_signal = (self._misc[SIGNAL_P], self._misc[SIGNAL_F])
-        return phi
-
-    def kernel_data(self):
-        """Return (p, st) of ``nnref_step`` with the state as float64 arrays (a copy)."""
-        return self._params, arrays(self._state())
-
-    def health(self):
-        """Return the Frobenius norm of the network's weights."""
-        return self.network.norm()
 
     def state(self):
         """Return the network's weights (format ``nnref-weights-1``; trackers start at 0)."""

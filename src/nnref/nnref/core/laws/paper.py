@@ -11,19 +11,17 @@ from dataclasses import dataclass, replace
 
 from nnref.core.kernel import kernel
 from nnref.core.laws.base import (
-    arrays,
     clear,
     CONTACT,
     FD,
     FX,
     gains_tuple,
-    Law,
+    KernelLaw,
     LawKernel,
     RVX,
     RVY,
     RX,
     RY,
-    sample_tuple,
     VX,
     VY,
     X,
@@ -134,13 +132,14 @@ def paper_reset(p, st, scale):
     clear(st.misc, SCALE, scale)
 
 
-class PaperLaw(Law):
+class PaperLaw(KernelLaw):
     """The paper as printed: eqs. (18)-(22) and (25), phi_f switching with eq. (10)."""
 
     SECTIONS = {'network': NetworkConfig, 'training': TrainingSignalConfig,
                 'scaling': InputScaling}
     velocity_channel = False
     KERNEL = LawKernel(paper_step, network_health, paper_reset)
+    SIGNALS = (SIGNAL_P, SIGNAL_F)
 
     def __init__(self, config, scale=1.0):
         """Create the network of ``config.network`` (6 inputs, 2 outputs), rates x scale."""
@@ -148,28 +147,15 @@ class PaperLaw(Law):
         net = config.network
         self.network = NeuralNetwork(replace(net, learning_rates=tuple(
             scale * rate for rate in net.learning_rates)))
-        self._params = paper_params(config)
+        self.params = paper_params(config)
         self._initial = self.network.weights()
         self._u = [0.0] * 6
         self._misc = [0.0] * len(MISC)
         self._misc[SCALE] = scale
 
-    def _state(self):
+    def kernel_state(self):
+        """Return the ``PaperState`` of this law (its own lists)."""
         return PaperState(self.network.data, self._u, self._misc, *self._initial)
-
-    def step(self, sample, learn):
-        """Learn from the previous output (eq. 25) if ``learn``; return phi of this step."""
-        phi = paper_step(self._params, self._state(), sample_tuple(sample), learn)
-        self.training_signal = (self._misc[SIGNAL_P], self._misc[SIGNAL_F])
-        return phi
-
-    def kernel_data(self):
-        """Return (p, st) of ``paper_step`` with the state as float64 arrays (a copy)."""
-        return self._params, arrays(self._state())
-
-    def health(self):
-        """Return the Frobenius norm of the network's weights."""
-        return self.network.norm()
 
     def state(self):
         """Return the network's weights (format ``nnref-weights-1``)."""

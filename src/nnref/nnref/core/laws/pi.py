@@ -19,17 +19,15 @@ from dataclasses import dataclass
 
 from nnref.core.kernel import kernel
 from nnref.core.laws.base import (
-    arrays,
     check_format,
     clear,
     CONTACT,
     FD,
     FX,
-    Law,
+    KernelLaw,
     LawKernel,
     numbers,
     RY,
-    sample_tuple,
     Y,
 )
 from nnref.core.schema import check, param
@@ -109,17 +107,18 @@ def integrate(integral, increment, proportional, bound):
     return candidate
 
 
-class OuterLoop(Law):
+class OuterLoop(KernelLaw):
     """The PI outer loop with anti-windup (module doc); phi_f always in the velocity."""
 
     SECTIONS = {'outer_loop': OuterLoopConfig}
     velocity_channel = True
     KERNEL = LawKernel(pi_step, pi_health, pi_reset)
+    SIGNALS = (SIGNAL_P, SIGNAL_F)
 
     def __init__(self, config, scale=1.0):
         """Start with empty integrals; scale multiplies every gain (a 'relearn' fallback)."""
         super().__init__(config, scale)
-        self._params = pi_params(config)
+        self.params = pi_params(config)
         self._misc = [0.0] * 5
         self._misc[SCALE] = scale
 
@@ -132,9 +131,9 @@ class OuterLoop(Law):
     def integrals(self, value):
         self._misc[I_P], self._misc[I_F] = value
 
-    def health(self):
-        """Return the larger integral relative to its envelope bound (<= 1 with anti-windup)."""
-        return pi_health(self._params, PiState(self._misc))
+    def kernel_state(self):
+        """Return the ``PiState`` of this law (its own list)."""
+        return PiState(self._misc)
 
     def state(self):
         """Return the integrals (format ``nnref-pi-1``)."""
@@ -144,13 +143,3 @@ class OuterLoop(Law):
         """Take integrals of format ``nnref-pi-1``; ValueError (one line) if bad."""
         check_format(state, PI_FORMAT, ('format', 'integrals'))
         self.integrals = numbers(state['integrals'], (2,), 'integrals')
-
-    def step(self, sample, learn):
-        """Integrate the errors of this step if ``learn``; return phi of this step."""
-        phi = pi_step(self._params, PiState(self._misc), sample_tuple(sample), learn)
-        self.training_signal = (self._misc[SIGNAL_P], self._misc[SIGNAL_F])
-        return phi
-
-    def kernel_data(self):
-        """Return (p, st) of ``pi_step`` with the state as float64 arrays (a copy)."""
-        return self._params, arrays(PiState(self._misc))
