@@ -330,6 +330,9 @@ def _run(n, period, plant, h, substeps, state, sensor, noise, task, compensated,
 
 
 
+plant_step = _stamped(numba.njit(cache=True)(rk4_step))
+"""``plant.rk4_step`` compiled alone (``Plant(compiled=True)``)."""
+
 _RUNS = {}
 
 

@@ -72,11 +72,20 @@ class Plant:
     friction tau_f(qd). Time advances in control periods: ``step(tau)`` holds tau for one period
     and integrates it with ``substeps`` classical Runge-Kutta (RK4) steps (``rk4_step``, the
     kernel the fused closed loop compiles; here it runs as plain Python).
+
+    compiled: integrate with the numba-compiled ``rk4_step`` instead (``fused.plant_step``:
+    the same kernel, bit for bit the same state, about 50 times faster; it imports numba and
+    compiles once, cached on disk). The Gymnasium environment uses it; the ROS nodes do not.
     """
 
-    def __init__(self, config=PlantConfig()):
+    def __init__(self, config=PlantConfig(), compiled=False):
         """Place the arm at rest at ``config.initial_position``."""
         self.config = config
+        self._rk4 = rk4_step
+        if compiled:
+            from nnref.core.fused import plant_step
+
+            self._rk4 = plant_step
         self.arm = TwoLinkArm(config.arm)
         self.friction = config.friction
         self.wall = config.wall
@@ -114,7 +123,7 @@ class Plant:
         if not (math.isfinite(tau1) and math.isfinite(tau2)):
             raise ValueError(f'non-finite joint torque {tau!r}')
         q1, q2, w1, w2 = self.state
-        self.state = rk4_step(self.model, self._h, self._substeps, q1, q2, w1, w2, tau1, tau2)
+        self.state = self._rk4(self.model, self._h, self._substeps, q1, q2, w1, w2, tau1, tau2)
         if not all(math.isfinite(v) for v in self.state):
             raise ValueError(diverged(self.time))
         self.applied_torque = (tau1, tau2)

@@ -169,8 +169,7 @@ def _train(ns):
 def bag_series(path):
     """Return {series: array} of a lockstep bag: force x, tau, phi, reference, q (per step)."""
     from nnref.analysis.reader import read_bag
-    from nnref.core.signals import reference_from_trajectory
-    from nnref.core.simulation import reference_array
+    from nnref.core.signals import reference_from_trajectory, reference_tuple
     from nnref.nodes.interface import topics
 
     messages = read_bag(path).messages
@@ -178,7 +177,7 @@ def bag_series(path):
         'force': np.array([m.wrench.force.x for _, m in messages[topics.WRENCH]]),
         'tau': np.array([list(m.effort) for _, m in messages[topics.JOINT_COMMAND]]),
         'phi': np.array([(m.vector.y, m.vector.x) for _, m in messages[topics.CORRECTION]]),
-        'reference': np.array([reference_array(reference_from_trajectory(m))
+        'reference': np.array([reference_tuple(reference_from_trajectory(m))
                                for _, m in messages[topics.REFERENCE_TRAJECTORY]]),
         'q': np.array([list(m.position) for _, m in messages[topics.JOINT_STATES]]),
     }

@@ -44,7 +44,8 @@ from nnref.core.laws.policy import OBSERVATION_LIMIT, observation_names, observe
 from nnref.core.plant import Plant
 from nnref.core.scenarios import scenario, with_factors
 from nnref.core.schema import check, param
-from nnref.core.simulation import ClosedLoop, reference_array, SERIES, SimulationResult
+from nnref.core.signals import reference_tuple
+from nnref.core.simulation import ClosedLoop, SERIES, SimulationResult
 from nnref.study.spec import parse_spec, SpecError
 
 OPTIONS = ('preset', 'factors', 'randomize', 'duration')
@@ -148,7 +149,7 @@ class SealedCellEnv(gymnasium.Env):
     metadata = {'render_modes': ['rgb_array'], 'render_fps': 20}
 
     def __init__(self, preset='uncertain', factors=None, randomize=None, duration=5.0,
-                 last_action=True, reward=None, render_mode=None, plant_kernel='auto'):
+                 last_action=True, reward=None, render_mode=None, compiled=True):
         """Set the defaults of the reset options, the spaces and the reward.
 
         The action bounds are the envelope's of ``preset`` with ``factors``; every episode
@@ -161,7 +162,7 @@ class SealedCellEnv(gymnasium.Env):
         self.reward_config = reward if reward is not None else RewardConfig()
         self.last_action = bool(last_action)
         self.render_mode = render_mode
-        self.plant_kernel = plant_kernel
+        self.compiled = compiled
         s, _ = episode_scenario(preset, factors)
         self.bounds = s.compensator.envelope.max_correction
         high = np.array(self.bounds, dtype=np.float64)
@@ -187,8 +188,8 @@ class SealedCellEnv(gymnasium.Env):
         if self.scenario.compensator.envelope.max_correction != self.bounds:
             raise ValueError('the envelope bounds are the action space: set them when the '
                              'environment is made, not per episode')
-        self.loop = ClosedLoop(self.scenario, plant_kernel=self.plant_kernel)
-        self.loop.plant = _HeldPlant(self.scenario.plant, kernel=self.plant_kernel)
+        self.loop = ClosedLoop(self.scenario)
+        self.loop.plant = _HeldPlant(self.scenario.plant, compiled=self.compiled)
         self.law = self.loop.compensator.law
         self.steps = max(1, int(round(float(o['duration']) / self.scenario.plant.period)))
         self.k = 0
@@ -217,7 +218,7 @@ class SealedCellEnv(gymnasium.Env):
         m, desired, _, f_d, tau = loop.step()
         comp = loop.compensator
         self.rows.append((m.t, *m.q, *m.qd, *m.force, before.x, before.y,
-                          *reference_array(desired), *reference_array(loop.published), f_d,
+                          *reference_tuple(desired), *reference_tuple(loop.published), f_d,
                           *tau, *comp.phi, float(loop.controller.in_contact), *true_force))
         self.k += 1
         observation = self._observe()
