@@ -153,9 +153,9 @@ def test_bad_parameter_files_are_reported(tmp_path):
     broken.write_text('plant: [unclosed\n')
     typo = tmp_path / 'typo.yaml'
     typo.write_text('plant:\n  ros__parameters:\n    wall:\n      stifness: 1.0\n')
-    for path, expected in ((tmp_path / 'none.yaml', 'Error opening YAML file'),
+    for path, expected in ((tmp_path / 'none.yaml', 'cannot read parameter file'),
                            (broken, "Couldn't parse params file"),
-                           (typo, 'unknown parameter wall.stifness')):
+                           (typo, "unknown parameter 'wall.stifness' for node plant")):
         with pytest.raises(ConfigurationError, match=expected) as info:
             run_graph('nominal', 0.05, param_files=[str(path)], timeout=30.0)
         assert '\n' not in str(info.value)

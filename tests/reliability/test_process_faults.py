@@ -266,7 +266,7 @@ def test_user_input_errors_are_one_line(tmp_path):
     broken.write_text('controller:\n  ros__parameters:\n    gains: [unclosed\n')
     cases = [
         (['--bogus'], 'unrecognized arguments: --bogus'),
-        (['--ros-args', '--params-file', '/nonexistent.yaml'], 'Error opening YAML file'),
+        (['--ros-args', '--params-file', '/nonexistent.yaml'], 'cannot read parameter file'),
         (['--ros-args', '--params-file', str(broken)], "Couldn't parse params file"),
         (['--ros-args', '--params-file', str(wrong_type)], "'gains.force_mass' has the wrong"),
         (['--ros-args', '-p', 'safety.stop.force_limit:=-1.0'],

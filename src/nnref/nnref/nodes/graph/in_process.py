@@ -38,6 +38,7 @@ from nnref.nodes.interface.topics import (
     WRENCH,
 )
 from nnref.nodes.runtime.main import frozen_heap, ros_error_line
+from nnref.nodes.runtime.param_files import check_params_files, declared_names
 from nnref.nodes.runtime.parameters import ConfigurationError
 
 EXECUTORS = {'events': EventsExecutor, 'single': SingleThreadedExecutor}
@@ -96,6 +97,11 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
                      processes=False, files=param_files)
     except SpecError as exc:
         raise ConfigurationError(str(exc)) from None
+    for run in spec.runs:  # as every node's main does (runtime.main.run_node)
+        try:
+            check_params_files(run.ros_args(), run.name, declared_names(node_class(run.name)))
+        except ConfigurationError as exc:
+            raise ConfigurationError(f'{run.name}: {exc}') from None
     extra = {name: dict(values) for name, values in (overrides or {}).items()}
     if duration is not None:
         extra.setdefault('plant', {}).setdefault('duration', float(duration))

@@ -14,6 +14,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
+from nnref.nodes.runtime.param_files import check_params_files, declared_names
 from nnref.nodes.runtime.parameters import ConfigurationError
 
 
@@ -30,13 +31,21 @@ def ros_error_line(exc):
     return text.split(', at /')[0]
 
 
-def parse_cli(args, description):
+def parse_cli(args, description, node_class=None):
     """Handle the non-ROS command line (``--help``); return the arguments for rclpy.
 
     Bad ROS arguments (a missing or malformed --params-file, a bad -p) exit with one line and
-    status 2.
+    status 2. With ``node_class``, its parameter files are checked first
+    (``param_files.check_params_files``: rcl parses them with the arguments, and takes
+    minutes over a file of many unknown keys): ``<node>: error: ...``, status 2.
     """
     argv = sys.argv if args is None else args
+    if node_class is not None:
+        try:
+            check_params_files(argv, node_class.NAME, declared_names(node_class))
+        except ConfigurationError as exc:
+            print(f'{node_class.NAME}: error: {exc}', file=sys.stderr)
+            raise SystemExit(2) from None
     parser = _OneLineParser(
         prog=f'ros2 run nnref {argv[0].rsplit("/", 1)[-1]}' if argv else None,
         description=description,
@@ -69,13 +78,14 @@ def run_node(node_class, args=None, description='', until_done=False):
     """Create ``node_class()`` and spin it until SIGINT/SIGTERM (or its ``done`` future).
 
     A ConfigurationError at start-up (a bad parameter, an output that exists, ...) prints one
-    line, ``<node>: error: ...``, and exits with status 2. SIGINT and
+    line, ``<node>: error: ...``, and exits with status 2; the parameter files are checked
+    before rcl reads them (``param_files``: duplicate and unknown keys, size). SIGINT and
     SIGTERM only set a flag that the spin loop checks every 0.1 s at most; the context is shut
     down after the loop. rclpy's own handlers would shut it down from another thread while
     EventsExecutor may be converting a message for a callback, which fails now and then
     ('Unable to convert call argument', seen in a fresh-clone run).
     """
-    argv = parse_cli(args, description)
+    argv = parse_cli(args, description, node_class)
     # `kill -USR1 <pid>` prints every thread's Python stack to stderr (the scripts do this
     # before they SIGKILL a node that did not stop).
     faulthandler.register(signal.SIGUSR1, all_threads=True)

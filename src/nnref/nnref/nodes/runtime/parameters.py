@@ -20,9 +20,28 @@ from rclpy.parameter import Parameter
 
 from nnref.core import schema
 
+CLIP = 200
+"""Characters of a value or key an error line quotes at most (``clip``)."""
+UNKNOWN_SHOWN = 5
+"""Unknown parameters an error line names at most."""
+
 
 class ConfigurationError(ValueError):
     """A parameter value that the node cannot start with (the message is one line)."""
+
+
+def clip(text, limit=CLIP):
+    """Return ``text`` (str of anything) cut to ``limit`` characters, saying how long it was."""
+    text = str(text)
+    if len(text) <= limit:
+        return text
+    return f'{text[:limit]}... ({len(text)} characters)'
+
+
+def _clipped(message, value):
+    """Return an error message with the value's repr in it clipped (a 10 MB string value)."""
+    shown = repr(value)
+    return message.replace(shown, clip(shown)) if len(shown) > CLIP else message
 
 
 def descriptor(leaf):
@@ -76,17 +95,17 @@ def declare_config(node, cls, prefix=''):
                 f'{leaf.default!r} ({exc.__class__.__name__}); write doubles with a decimal '
                 'point, e.g. 100.0') from None
         except InvalidParameterValueException as exc:
-            found = re.search(r'Invalid parameter value \((.*?)\)', str(exc))
-            value = found.group(1) if found else '?'
+            found = re.search(r'Invalid parameter value \((.*?)\)', str(exc), re.DOTALL)
+            value = clip(found.group(1)) if found else '?'
             raise ConfigurationError(f'{where} = {value} is out of range '
                                      f'{leaf.spec.range_text()} ({leaf.spec.text()})') from None
         except ParameterException as exc:
-            raise ConfigurationError(f'{where}: {str(exc).splitlines()[0]}') from None
+            raise ConfigurationError(f'{where}: {clip(str(exc).splitlines()[0])}') from None
         value = leaf.default if param.value is None else param.value  # an empty list
         try:
             values[leaf.name] = schema.check_value(leaf.spec, value, where, leaf.default)
         except ValueError as exc:
-            raise ConfigurationError(str(exc)) from None
+            raise ConfigurationError(_clipped(str(exc), value)) from None
     try:
         return schema.build(cls, values, prefix)
     except ValueError as exc:
@@ -105,8 +124,11 @@ def reject_unknown(node, known):
     given = node._parameter_overrides
     unknown = sorted(n for n in given if n not in known and not node.has_parameter(n))
     if unknown:
+        shown = ', '.join(clip(n) for n in unknown[:UNKNOWN_SHOWN])
+        more = f' and {len(unknown) - UNKNOWN_SHOWN} more' if len(unknown) > UNKNOWN_SHOWN \
+            else ''
         raise ConfigurationError(
-            f"unknown parameter{'s' if len(unknown) > 1 else ''} {', '.join(unknown)} "
+            f"unknown parameter{'s' if len(unknown) > 1 else ''} {shown}{more} "
             '(a typo in a parameter file or a -p argument?)')
 
 
