@@ -3,10 +3,13 @@
 # per condition, one row per run, figures (see the README's "Robustness study").
 #
 #   scripts/study.sh SPEC.yaml [--output DIR] [--scheduler ADDRESS | --serial] [--workers N]
-#                    [--only CONDITION] [--worst N] [--no-figures] [--publish]
+#                    [--only CONDITION] [--worst N] [--no-figures] [--publish] [--resume]
+#                    [--max-runs N]
 #
 # Sets up on first use (scripts/setup.sh), then runs `ros2 run nnref study` from the
 # repository root with every argument. Writes bags/study/<spec name>/ unless --output.
+# Ctrl-C or SIGTERM: one line, the finished runs kept (runs.partial.csv, runs.partial.jsonl);
+# --resume completes them. A spec of more than --max-runs runs (100000) is refused at once.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -27,7 +30,7 @@ prev=''
 for arg in "$@"; do
   case "$prev:$arg" in
     --output:*) arg="$(realpath -m -- "$arg")" ;;
-    --scheduler:*|--workers:*|--only:*|--worst:*) ;;
+    --scheduler:*|--workers:*|--only:*|--worst:*|--max-runs:*) ;;
     *:--output=*) arg="--output=$(realpath -m -- "${arg#--output=}")" ;;
     *:-*) ;;
     *) arg="$(realpath -m -- "$arg")" ;;

@@ -5,7 +5,16 @@ process per core), on an existing cluster (``--scheduler tcp://host:8786``) or s
 process (``--serial``), with a progress bar on stderr. Writes to DIR (default
 bags/study/<spec name>/): ``runs.csv`` (one row per run), ``summary.md`` (verdict per condition
 and method), ``figures/`` and ``timing.json`` (wall times: the only output that depends on the
-machine). A bad spec or option is one line on stderr and exit 2.
+machine). A bad spec or option is one line on stderr and exit 2, and so is a spec of more runs
+than ``--max-runs`` (counted before anything is built).
+
+Interrupted (Ctrl-C, SIGTERM): one line, exit 130. Every finished simulation is kept as it
+ends, one JSON line each, in ``runs.partial.jsonl`` (a simulation's content key and its
+measures, exact: JSON floats round-trip), and the finished runs (with their reference runs) are
+written as ``runs.partial.csv``. ``--resume`` reads the journal, runs only the simulations it
+lacks and writes the same ``runs.csv`` and ``summary.md`` an uninterrupted study writes, bit for
+bit; a finished study removes both partial files. A study into a directory that holds partial
+files without ``--resume`` is refused (their runs would be lost).
 """
 
 import argparse
@@ -27,9 +36,11 @@ from nnref.study.report import (
     write_csv,
 )
 from nnref.study.runner import ClusterError, DaskExecutor, Progress, SerialExecutor
-from nnref.study.spec import load_spec, SpecError
+from nnref.study.spec import load_spec, MAX_RUNS, SpecError
 
 WORST = 3
+PARTIAL_CSV = 'runs.partial.csv'
+JOURNAL = 'runs.partial.jsonl'
 
 
 class _Parser(argparse.ArgumentParser):
@@ -57,6 +68,10 @@ def build_parser():
     parser.add_argument('--worst', type=int, default=WORST, metavar='N',
                         help=f'worst runs per method to plot (default {WORST}; 0: none)')
     parser.add_argument('--no-figures', action='store_true', help='write no figures')
+    parser.add_argument('--resume', action='store_true',
+                        help='complete an interrupted study in DIR (its runs.partial.jsonl)')
+    parser.add_argument('--max-runs', type=int, default=MAX_RUNS, metavar='N',
+                        help=f'refuse a study of more runs (default {MAX_RUNS})')
     parser.add_argument('--publish', action='store_true',
                         help='put the verdict table into ./README.md and the figures into '
                              './docs/figures/study/ (run from the repository root)')
@@ -78,6 +93,8 @@ def _check_options(args):
               '--serial)')
     if args.worst < 0:
         _fail('--worst needs a number >= 0')
+    if args.max_runs < 1:
+        _fail('--max-runs needs a positive number')
     if args.publish and (args.only or args.no_figures):
         _fail('--publish needs the whole study with figures (no --only, --no-figures)')
 
@@ -147,47 +164,135 @@ def _outputs(spec, runs, keys, results, simulations, output):
     return rows, table_path, summary_path
 
 
-def _interrupted(spec, runs, keys, results, simulations, output):
+class Journal:
+    """The finished simulations of a study, one JSON line each, kept as they end (--resume).
+
+    A line is {"key": simulation key, "measures": {...}, "cpu_s": seconds}; JSON numbers
+    round-trip exactly, so a resumed study writes the same table. Results the cluster gave up
+    on (``cluster: ...`` errors) are not kept: a resumed study tries them again.
+    """
+
+    def __init__(self, path):
+        """Keep the journal at ``path`` (opened by ``open``)."""
+        self.path = path
+        self.file = None
+
+    def read(self, keys):
+        """Return {key: (measures, cpu_s)} of the journal's lines whose key is in ``keys``.
+
+        A line that does not parse (the last one of a killed study) is skipped.
+        """
+        results = {}
+        try:
+            with open(self.path, encoding='utf-8') as f:
+                for line in f:
+                    try:
+                        entry = json.loads(line)
+                        key, result = entry['key'], (entry['measures'], entry['cpu_s'])
+                    except (ValueError, KeyError, TypeError):
+                        continue
+                    if key in keys:
+                        results[key] = result
+        except FileNotFoundError:
+            pass
+        return results
+
+    def open(self, results):
+        """Start the journal with ``results`` (those it already has, on --resume)."""
+        self.file = open(self.path, 'w', encoding='utf-8')
+        for key, result in results.items():
+            self.add(key, result)
+
+    def add(self, key, result):
+        """Keep a finished simulation (the executors' on_result)."""
+        measures, cpu_s = result
+        if self.file is None or measures['error'].startswith('cluster: '):
+            return
+        try:
+            self.file.write(json.dumps({'key': key, 'measures': measures, 'cpu_s': cpu_s})
+                            + '\n')
+            self.file.flush()
+        except (OSError, TypeError, ValueError) as exc:
+            print(f'study: warning: cannot keep finished simulations in {self.path} ({exc}); '
+                  'an interrupted study cannot be resumed', file=sys.stderr)
+            self.close()
+
+    def close(self):
+        """Close the journal (it stays on disk)."""
+        if self.file is not None:
+            self.file.close()
+            self.file = None
+
+
+def _interrupted(spec, runs, keys, results, simulations, output, journal):
     done = [(r, k) for r, k in zip(runs, keys) if k is None or k in results]
-    path = os.path.join(output, 'runs.partial.csv')
+    path = os.path.join(output, PARTIAL_CSV)
     partial = assemble_partial(spec, done, results)
     if partial:
         write_csv(partial, table_columns(spec), path)
-    print(f'study: interrupted after {len(results)}/{simulations} simulations'
-          + (f'; the finished runs are in {path}' if partial else ''), file=sys.stderr)
+        kept = f'; the finished runs are in {path} (--resume completes them)'
+    elif results and os.path.exists(journal.path):
+        kept = (f'; no run is complete yet, its finished simulations are kept in '
+                f'{journal.path} (--resume completes them)')
+    else:
+        kept = ''
+    print(f'study: interrupted after {len(results)}/{simulations} simulations{kept}',
+          file=sys.stderr)
     return 130
+
+
+def _partial_files(output):
+    return [os.path.join(output, name) for name in (PARTIAL_CSV, JOURNAL)
+            if os.path.exists(os.path.join(output, name))]
 
 
 def main(argv=None):
     """Run a study; exit 0 when it ran (whatever its verdicts), 2 on a bad spec or option."""
     args = build_parser().parse_args(argv)
     _check_options(args)
+    signal.signal(signal.SIGTERM, _terminate)
     try:
-        spec = load_spec(args.spec)
-        if args.only:
-            spec = spec.only(args.only)
+        return _study(args)
+    except KeyboardInterrupt:  # while loading the spec or starting (later: _study's own)
+        print('study: interrupted before any simulation ran', file=sys.stderr)
+        return 130
+
+
+def _study(args):
+    try:
+        spec = load_spec(args.spec, only=args.only, max_runs=args.max_runs)
     except SpecError as exc:
         _fail(str(exc))
     output = args.output or os.path.join('bags', 'study', spec.name)
     figures_dir = os.path.join(output, 'figures')
+    partial = _partial_files(output)
+    if partial and not args.resume:
+        _fail(f'{output} holds the finished runs of an interrupted study ({partial[0]}): '
+              '--resume completes them; remove the partial files to start over')
     try:
         os.makedirs(figures_dir, exist_ok=True)
     except OSError as exc:
         _fail(f'cannot create {output}: {exc.strerror}')
-    signal.signal(signal.SIGTERM, _terminate)
     runs = plan_runs(spec)
     _report_unapplied(runs)
     tasks, keys = unique_simulations(runs)
+    journal = Journal(os.path.join(output, JOURNAL))
+    results = journal.read(tasks) if args.resume else {}
+    todo = {key: task for key, task in tasks.items() if key not in results}
     executor = SerialExecutor() if args.serial else DaskExecutor(args.scheduler, args.workers)
     print(f'[study] {spec.name}: {len(spec.conditions)} conditions, {len(runs)} runs, '
-          f'{len(tasks)} distinct simulations, {executor.where}', file=sys.stderr)
+          f'{len(tasks)} distinct simulations, {executor.where}'
+          + (f'; resumed: {len(results)} finished before' if args.resume else ''),
+          file=sys.stderr)
     start = time.monotonic()
-    results, figures = {}, []
+    figures = []
     try:
+        journal.open(results)
         with executor:
-            progress = Progress({key: duration for key, (_, duration) in tasks.items()})
-            executor.map(run_simulation, _longest_first(tasks), progress, results,
-                         on_error=lambda reason: (failed_run(reason), 0.0))
+            progress = Progress({key: duration for key, (_, duration) in todo.items()})
+            executor.map(run_simulation, _longest_first(todo), progress, results,
+                         on_error=lambda reason: (failed_run(reason), 0.0),
+                         on_result=journal.add)
             wall = time.monotonic() - start
             rows, table_path, summary_path = _outputs(spec, runs, keys, results, len(tasks),
                                                       output)
@@ -200,7 +305,11 @@ def main(argv=None):
     except ClusterError as exc:
         _fail(str(exc))
     except KeyboardInterrupt:
-        return _interrupted(spec, runs, keys, results, len(tasks), output)
+        return _interrupted(spec, runs, keys, results, len(tasks), output, journal)
+    finally:
+        journal.close()
+    for path in _partial_files(output):  # the study is complete: nothing to resume
+        os.remove(path)
     timing = {'wall_s': wall, 'where': executor.where, 'simulations': len(tasks),
               'runs': len(runs), 'cpu_s': sum(s for _, s in results.values()),
               'cpu_s_by_method': _cpu_by_method(runs, keys, results),

@@ -12,6 +12,7 @@ which order they ran: the table is the same bit for bit serially and on any clus
 
 import logging
 import os
+import signal
 import sys
 import time
 
@@ -95,23 +96,26 @@ class SerialExecutor:
         """Nothing to stop."""
         return False
 
-    def map(self, function, jobs, progress=None, results=None, on_error=None):
+    def map(self, function, jobs, progress=None, results=None, on_error=None, on_result=None):
         """Return {key: function(job)} of jobs {key: job}, filled into ``results`` as they end.
 
         progress: a ``Progress`` told of every finished job (a result (measures, CPU seconds)
         whose status is not 'ok' counts as an error); on_error(reason) gives the result of a
-        job the executor could not run (only a cluster gives up on a job).
+        job the executor could not run (only a cluster gives up on a job); on_result(key,
+        result) is called for every finished job (the study's journal).
         """
         results = {} if results is None else results
         for key, job in jobs.items():
             results[key] = function(job)
-            _count(progress, key, results[key])
+            _finished(progress, on_result, key, results[key])
         return results
 
 
-def _count(progress, key, result):
+def _finished(progress, on_result, key, result):
     if progress is not None:
         progress.update(key, isinstance(result, tuple) and result[0]['status'] != 'ok')
+    if on_result is not None:
+        on_result(key, result)
 
 
 class DaskExecutor(SerialExecutor):
@@ -130,21 +134,38 @@ class DaskExecutor(SerialExecutor):
         self.client = self.cluster = None
 
     def __enter__(self):
-        """Connect to the scheduler, or start the LocalCluster."""
+        """Connect to the scheduler, or start the LocalCluster.
+
+        The LocalCluster's worker processes never see SIGINT (Ctrl-C goes to the whole
+        foreground process group): its thread, and every process it starts (restarted
+        workers too), keeps SIGINT blocked, so only this process stops, and closes the
+        cluster; before, each worker and its nanny died with a traceback of its own.
+        """
+        from multiprocessing import resource_tracker
+
         from distributed import Client, LocalCluster
 
+        # The tracker's first start unblocks SIGINT in the thread that starts it (CPython's
+        # resource_tracker.ensure_running): started here, the cluster's thread cannot.
+        resource_tracker.ensure_running()
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:
             if self.scheduler:
                 self.client = Client(self.scheduler, timeout=CONNECT_TIMEOUT_S)
             else:
+                # Its HTTP server (health, metrics) on a free local port: 8787 may be another
+                # cluster's (distributed then warns on stderr).
                 self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
                                             processes=True, host='127.0.0.1',
-                                            dashboard_address=None, silence_logs=logging.ERROR)
+                                            dashboard_address='127.0.0.1:0',
+                                            silence_logs=logging.ERROR)
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError, ValueError) as exc:
             self.__exit__()
             where = f'the scheduler at {self.scheduler}' if self.scheduler else 'a LocalCluster'
             raise ClusterError(f'cannot connect to {where}: {exc}') from None
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)  # a Ctrl-C meanwhile: now
         return self
 
     def __exit__(self, *exc):
@@ -156,7 +177,7 @@ class DaskExecutor(SerialExecutor):
         self.client = self.cluster = None
         return False
 
-    def map(self, function, jobs, progress=None, results=None, on_error=None):
+    def map(self, function, jobs, progress=None, results=None, on_error=None, on_result=None):
         """Run ``function`` on every job with ``client.map`` (the keys are the jobs' keys).
 
         Jobs are submitted in the given order (Dask runs earlier ones first: give the long
@@ -178,16 +199,16 @@ class DaskExecutor(SerialExecutor):
                 suspects.append(future.key)
                 future.release()
                 continue
-            self._finish(future, future.key, results, progress, on_error)
+            self._finish(future, future.key, results, progress, on_error, on_result)
         for key in suspects:  # one at a time: nothing else runs on its worker
             future = self.client.submit(function, jobs[key], key=f'{key} (alone)',
                                         retries=RETRIES)
             wait([future])
-            self._finish(future, key, results, progress, on_error)
+            self._finish(future, key, results, progress, on_error, on_result)
         return results
 
     @staticmethod
-    def _finish(future, key, results, progress, on_error):
+    def _finish(future, key, results, progress, on_error, on_result):
         """Store the result of a finished future, or on_error's for a failed one."""
         if future.status == 'finished':
             results[key] = future.result()
@@ -195,4 +216,4 @@ class DaskExecutor(SerialExecutor):
             reason = f'cluster: {_failure(future.exception())}'
             results[key] = on_error(reason) if on_error else None
         future.release()
-        _count(progress, key, results[key])
+        _finished(progress, on_result, key, results[key])

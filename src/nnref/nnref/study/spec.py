@@ -34,8 +34,11 @@ of the condition and the seed (``compensator: null`` removes the compensator); a
 overrides do not apply to a condition gives error rows there, not a spec error (methods may name
 fields that only a newer compensator has).
 
-Every condition point is built when the spec is loaded: a wrong key or value is a ``SpecError``
-naming it, e.g. ``conditions[3].sweep.wall_stifness: no such factor or parameter``.
+The run count (points x seeds x methods and reference runs) is computed from the spec's shape
+first, before any point or scenario is built: a spec of more runs than ``max_runs`` is refused at
+once (a product of 10,008,000 runs was still being built after 30 s at 1.4 GB). Then every
+condition point is built: a wrong key or value is a ``SpecError`` naming it, e.g.
+``conditions[3].sweep.wall_stifness: no such factor or parameter``.
 """
 
 from dataclasses import dataclass, replace
@@ -43,6 +46,7 @@ import math
 import os
 import random
 import re
+from typing import Callable
 
 import yaml
 
@@ -62,6 +66,8 @@ NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_-]*$')
 DEFAULT_DURATION = 5.0
 MIN_DURATION = 1.0
 MAX_DURATION = 3600.0
+MAX_RUNS = 100_000
+"""Runs a study may have unless asked for more (``--max-runs``): the standard suite has 3030."""
 
 
 class SpecError(ValueError):
@@ -110,12 +116,14 @@ class StudySpec:
 
     def only(self, names):
         """Return the study restricted to the conditions ``names`` (SpecError if unknown)."""
-        known = [c.name for c in self.conditions]
-        for name in names:
-            if name not in known:
-                raise SpecError(f"--only: no condition {name!r} (conditions: "
-                                f"{', '.join(known)})")
+        _check_only(names, [c.name for c in self.conditions])
         return replace(self, conditions=tuple(c for c in self.conditions if c.name in names))
+
+
+def _check_only(names, known):
+    for name in names:
+        if name not in known:
+            raise SpecError(f"--only: no condition {name!r} (conditions: {', '.join(known)})")
 
 
 class _Loader(yaml.SafeLoader):
@@ -140,8 +148,11 @@ def _mapping(loader, node, deep=False):
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping)
 
 
-def load_spec(path):
-    """Read and validate the study file ``path``; return a StudySpec (SpecError if bad)."""
+def load_spec(path, *, only=None, max_runs=None):
+    """Read and validate the study file ``path``; return a StudySpec (SpecError if bad).
+
+    only, max_runs: see ``parse_spec``.
+    """
     try:
         with open(path, encoding='utf-8') as f:
             text = f.read()
@@ -157,11 +168,15 @@ def load_spec(path):
     except SpecError as exc:
         raise SpecError(f'{path}: {exc}') from None
     stem = os.path.splitext(os.path.basename(path))[0]
-    return parse_spec(data, default_name=stem)
+    return parse_spec(data, default_name=stem, only=only, max_runs=max_runs)
 
 
-def parse_spec(data, default_name='study'):
-    """Validate a study given as plain data (the parsed YAML); return a StudySpec."""
+def parse_spec(data, default_name='study', *, only=None, max_runs=None):
+    """Validate a study given as plain data (the parsed YAML); return a StudySpec.
+
+    only: the names of the conditions to keep (the others are checked but not built);
+    max_runs: refuse a study of more runs (counted before anything is built).
+    """
     _keys(data, TOP_KEYS, '', required=('methods', 'conditions'))
     name = _name(data.get('name', default_name), 'name')
     description = _text(data.get('description', ''), 'description')
@@ -173,14 +188,29 @@ def parse_spec(data, default_name='study'):
     conditions = data['conditions']
     if not isinstance(conditions, list) or not conditions:
         raise SpecError('conditions: needs a non-empty list of conditions')
-    parsed, names = [], set()
+    drafts = []
     for index, item in enumerate(conditions):
-        c = _condition(item, f'conditions[{index}]', duration, seeds, base, targets)
-        if c.name in names:
-            raise SpecError(f'conditions[{index}].name: {c.name!r} is used twice')
-        names.add(c.name)
-        parsed.append(c)
-    return StudySpec(name, description, methods, tuple(parsed))
+        d = _draft(item, f'conditions[{index}]', duration, seeds, base, targets)
+        if d.name in [other.name for other in drafts]:
+            raise SpecError(f'conditions[{index}].name: {d.name!r} is used twice')
+        drafts.append(d)
+    if only is not None:
+        _check_only(only, [d.name for d in drafts])
+        drafts = [d for d in drafts if d.name in only]
+    _check_run_count(drafts, len(methods) + len(RESERVED_METHODS), max_runs)
+    return StudySpec(name, description, methods, tuple(d.build() for d in drafts))
+
+
+def _check_run_count(drafts, roles, max_runs):
+    """Refuse more than ``max_runs`` runs, naming the largest condition (nothing built yet)."""
+    counts = [d.count * len(d.seeds) * roles for d in drafts]
+    if max_runs is None or sum(counts) <= max_runs:
+        return
+    largest = max(range(len(drafts)), key=counts.__getitem__)
+    d = drafts[largest]
+    raise SpecError(f'the study has {sum(counts)} runs, more than {max_runs} (--max-runs); '
+                    f'the largest condition is {d.where} {d.name!r}: {d.count} points x '
+                    f'{len(d.seeds)} seeds x {roles} runs')
 
 
 def _keys(data, allowed, where, required=()):
@@ -352,11 +382,12 @@ def _draw(rng, spec, where):
 
 
 def _design(data, where):
+    """Return (design, varied factors, point count, a function that builds the points)."""
     designs = [d for d in DESIGNS if d in data]
     if len(designs) > 1:
         raise SpecError(f"{where}: give one of {', '.join(DESIGNS)}, not {' and '.join(designs)}")
     if not designs:
-        return 'single', (), [()]
+        return 'single', (), 1, lambda: [()]
     design = designs[0]
     where = f'{where}.{design}'
     body = data[design]
@@ -368,9 +399,8 @@ def _design(data, where):
             if not isinstance(point, dict) or not point:
                 raise SpecError(f'{where}[{index}]: needs a {{factor: value}} mapping')
             varied += [k for k in point if k not in varied]
-        points = [[((k, v), f'{where}[{i}].{k}') for k, v in p.items()]
-                  for i, p in enumerate(body)]
-        return design, tuple(varied), points
+        return design, tuple(varied), len(body), lambda: [
+            [((k, v), f'{where}[{i}].{k}') for k, v in p.items()] for i, p in enumerate(body)]
     if design == 'sample':
         _keys(body, SAMPLE_KEYS, where, required=SAMPLE_KEYS)
         n, seed, factors = body['n'], body['seed'], body['factors']
@@ -382,22 +412,60 @@ def _design(data, where):
             raise SpecError(f'{where}.factors: needs a mapping of factors to distributions')
         rng = random.Random(seed)
         draws = {k: _draw(rng, v, f'{where}.factors.{k}') for k, v in factors.items()}
-        points = [[((k, draw()), f'{where}.factors.{k}') for k, draw in draws.items()]
-                  for _ in range(n)]
-        return design, tuple(factors), points
+        return design, tuple(factors), n, lambda: [
+            [((k, draw()), f'{where}.factors.{k}') for k, draw in draws.items()]
+            for _ in range(n)]
     if not isinstance(body, dict) or not body:
         raise SpecError(f'{where}: needs a mapping of factors to values')
     values = {k: _values(v, f'{where}.{k}') for k, v in body.items()}
     if design == 'sweep':
-        points = [[((k, v), f'{where}.{k}')] for k, vs in values.items() for v in vs]
-    else:
+        return design, tuple(body), sum(map(len, values.values())), lambda: [
+            [((k, v), f'{where}.{k}')] for k, vs in values.items() for v in vs]
+
+    def product():
         points = [[]]
         for k, vs in values.items():
             points = [p + [((k, v), f'{where}.{k}')] for p in points for v in vs]
-    return design, tuple(body), points
+        return points
+    return design, tuple(body), math.prod(map(len, values.values())), product
 
 
-def _condition(data, where, duration, seeds, base, targets):
+@dataclass(frozen=True)
+class _Draft:
+    """A condition checked but not built: its settings, point count and point builder."""
+
+    where: str
+    name: str
+    description: str
+    base: str
+    fixed: dict
+    design: str
+    varied: tuple
+    count: int
+    points: Callable
+    seeds: tuple
+    duration: float
+    targets: Targets
+
+    def build(self):
+        """Return the Condition: every point and its scenario built (SpecError naming one)."""
+        s = scenario(self.base)
+        for key, value in self.fixed.items():
+            s = apply_factor(s, key, value, f'{self.where}.set.{key}')
+        points = self.points()
+        scenarios = []
+        for point in points:
+            p = s
+            for (key, value), at in point:
+                p = apply_factor(p, key, value, at)
+            scenarios.append(p)
+        return Condition(self.name, self.description, self.base, tuple(self.fixed.items()),
+                         self.varied, tuple(tuple(kv for kv, _ in point) for point in points),
+                         tuple(scenarios), self.seeds, self.duration, self.targets,
+                         self.design)
+
+
+def _draft(data, where, duration, seeds, base, targets):
     _keys(data, CONDITION_KEYS, where, required=('name',))
     name = _name(data['name'], f'{where}.name')
     description = _text(data.get('description', ''), f'{where}.description')
@@ -408,16 +476,6 @@ def _condition(data, where, duration, seeds, base, targets):
     fixed = data.get('set', {})
     if not isinstance(fixed, dict):
         raise SpecError(f'{where}.set: needs a mapping of factors to values')
-    s = scenario(base)
-    for key, value in fixed.items():
-        s = apply_factor(s, key, value, f'{where}.set.{key}')
-    design, varied, points = _design(data, where)
-    scenarios = []
-    for point in points:
-        p = s
-        for (key, value), at in point:
-            p = apply_factor(p, key, value, at)
-        scenarios.append(p)
-    return Condition(name, description, base, tuple(fixed.items()), varied,
-                     tuple(tuple(kv for kv, _ in point) for point in points), tuple(scenarios),
-                     seeds, duration, targets, design)
+    design, varied, count, points = _design(data, where)
+    return _Draft(where, name, description, base, fixed, design, varied, count, points, seeds,
+                  duration, targets)
