@@ -15,6 +15,7 @@ from outage import counters, recorded_steps, statuses, step_of, TORQUE_LIMIT
 from processes import node_args, recorder_args
 import pytest
 
+from nnref.analysis.integrity import void_reason
 from nnref.analysis.reader import read_bag
 
 DURATION = 2.0
@@ -47,6 +48,7 @@ def test_an_identical_second_compensator_is_reported_and_cannot_stall(procs, tmp
     """Same configuration: reported, every step commanded, torques bounded, learning on."""
     bag, final = _run(procs, tmp_path, ())
     assert 'second_publisher' in final.message and final.level >= 1, final.message
+    assert void_reason(bag.messages['/diagnostics']) == ''  # not on a plant topic: not void
     tau = np.array([m.effort for _, m in bag.messages['/controller/joint_command']])
     assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= TORQUE_LIMIT)
     force = np.array([m.wrench.force.x for _, m in bag.messages['/ft_sensor/wrench']])
@@ -109,6 +111,9 @@ def test_a_second_plant_mid_run_is_rejected_and_the_run_equals_the_core(procs, t
     final = statuses(bag, 'controller')[-1][1]
     rejected = counters(final)
     assert int(rejected.get('joint_states_rejected_backward', 0)) >= 1, rejected
+    # The nodes' 'second_publisher' faults make the analysis call the run void (issue 19).
+    assert void_reason(bag.messages['/diagnostics']).startswith(
+        'a second publisher on /clock, /ft_sensor/wrench, /joint_states during the run')
     core = simulate(scenario('compensated'), duration)
     tau = {}
     for _, m in bag.messages['/controller/joint_command']:

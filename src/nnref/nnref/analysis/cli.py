@@ -42,8 +42,15 @@ def _fail(message):
     raise SystemExit(1)
 
 
+VOID_STATUS = 3
+"""Exit status when a bag is void (its table says so): a second publisher on a plant topic."""
+
+
 def main(argv=None):
-    """Analyse bags; print a table (or JSON); exit 1 with one line on bad input."""
+    """Analyse bags; print a table (or JSON); exit 1 with one line on bad input.
+
+    Exit ``VOID_STATUS`` after writing everything when a run is void (one line per bag).
+    """
     args = build_parser().parse_args(argv)
     labels = args.label or []
     if labels and len(labels) != len(args.bags):
@@ -83,7 +90,10 @@ def main(argv=None):
             _fail(f'cannot write figures to {args.figures}: {error.strerror}')
         if not args.json:
             print('figures: ' + ', '.join(paths))
-    return 0
+    for report in reports:
+        if report.void:
+            print(f'analyze: {report.path}: the run is void: {report.void}', file=sys.stderr)
+    return VOID_STATUS if any(r.void for r in reports) else 0
 
 
 if __name__ == '__main__':

@@ -4,6 +4,7 @@ import dataclasses
 import json
 import os
 
+from nnref.analysis.integrity import void_reason
 from nnref.analysis.kinematics import LINK_LENGTHS
 from nnref.analysis.metrics import compute_metrics, CONTACT_THRESHOLD_N
 from nnref.analysis.reader import BagError, read_bag
@@ -29,11 +30,13 @@ class BagReport:
     metrics: object
     ignored: dict = dataclasses.field(default_factory=dict)
     """Topic -> {reason: count} of messages the graph did not use (left out of the metrics)."""
+    void: str = ''
+    """Why the run is void ('' when it is not): ``integrity.void_reason``."""
 
     def to_dict(self):
         """Return a JSON-ready dict (without the signals)."""
         return {'label': self.label, 'path': self.path, 'truncated': self.truncated,
-                'recovered_messages': self.recovered, 'note': self.note,
+                'recovered_messages': self.recovered, 'note': self.note, 'void': self.void,
                 'ignored_messages': self.ignored, 'metrics': self.metrics.to_dict()}
 
 
@@ -52,7 +55,8 @@ def analyze_bag(path, *, label=None, contact_threshold=CONTACT_THRESHOLD_N,
     note = '; '.join(filter(None, (bag.truncation_note(), used.note())))
     return BagReport(label=label, path=bag.path, truncated=bag.truncated,
                      recovered=bag.recovered, note=note, signals=signals, metrics=metrics,
-                     ignored=used.ignored)
+                     ignored=used.ignored, void=void_reason(bag.messages.get(topics.DIAGNOSTICS,
+                                                                              [])))
 
 
 ROWS = (
@@ -98,10 +102,27 @@ def _format(value, kind):
     return f'{value:.3f}'
 
 
+VOID_ROW = 'run'
+"""The first row of a table with a void run: per bag 'VOID (why)' or 'valid'."""
+
+
+def _void_cells(reports):
+    """Return the cells of the void row, or None when every run is valid."""
+    if not any(r.void for r in reports):
+        return None
+    return [f'VOID ({r.void})' if r.void else 'valid' for r in reports]
+
+
 def format_table(reports):
-    """Return the metrics of several bags side by side as a plain-text table."""
+    """Return the metrics of several bags side by side as a plain-text table.
+
+    A void run (``BagReport.void``) adds a first row saying so.
+    """
     header = ['metric'] + [report.label for report in reports]
     rows = [header]
+    void = _void_cells(reports)
+    if void:
+        rows.append([VOID_ROW] + void)
     for key, title, kind in ROWS:
         rows.append([title] + [_format(getattr(r.metrics, key), kind) for r in reports])
     widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
@@ -116,9 +137,13 @@ def format_table(reports):
 
 
 def format_markdown(reports):
-    """Return the metrics of several bags side by side as a Markdown table."""
+    """Return the metrics of several bags side by side as a Markdown table (void: a row)."""
     lines = ['| metric | ' + ' | '.join(r.label for r in reports) + ' |',
              '|---|' + '---:|' * len(reports)]
+    void = _void_cells(reports)
+    if void:
+        lines.append(f'| {VOID_ROW} | ' + ' | '.join(f'**{c}**' if c != 'valid' else c
+                                                    for c in void) + ' |')
     for key, title, kind in ROWS:
         cells = [_format(getattr(r.metrics, key), kind) for r in reports]
         lines.append(f'| {title} | ' + ' | '.join(cells) + ' |')
@@ -174,6 +199,10 @@ def format_claims(reports):
     ]
     if {'unknown_model', 'unknown_model_compensated'} <= set(m):
         rows += _harsh_claims(m['unknown_model'], m['unknown_model_compensated'])
+    void = [r.label for r in reports if r.void]
+    if void:
+        rows.insert(0, ('every run valid (no second publisher on a plant topic)',
+                        f"void: {', '.join(void)}", False))
     lines = ['| claim | measured | |', '|---|---|---|']
     lines += [f'| {claim} | {measured} | {_verdict(ok)} |' for claim, measured, ok in rows]
     return '\n'.join(lines) + '\n'
