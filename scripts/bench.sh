@@ -2,7 +2,7 @@
 # nnref benchmarks (issue 8): one table, ratios measured in the same run, and a BENCH line.
 #
 #   scripts/bench.sh [--quick] [--duration S] [--rt-duration S] [--repeats N]
-#                    [--rt-sched fifo|other] [--output DIR]
+#                    [--rt-sched fifo|other] [--output DIR] [--overwrite]
 #
 # Stages: core (ROS-free closed loop, network, plant: C kernel, scalar Python, numpy),
 # in-process lockstep graph (SingleThreadedExecutor, EventsExecutor; with and without the probe),
@@ -15,8 +15,10 @@
 # of the real-time run and of the floor loop (default 30); --rt-sched: fifo (default, where
 # permitted) moves plant, controller, compensator and trajectory to SCHED_FIFO once the graph is
 # up, other leaves every process on the default policy; --quick: tiny sizes for a smoke run.
-# Writes DIR (default bags/bench)/*.json, logs and bags; prints the table of
-# `python -m nnref.bench.report DIR`, whose last line is the BENCH line.
+# Writes DIR (default bags/bench)/*.json, logs and bags (a DIR with bags: refused unless
+# --overwrite); prints the table of `python -m nnref.bench.report DIR`, whose last line is the
+# BENCH line. Its ROS processes run on a domain of their own (a free one, or NNREF_BENCH_DOMAIN);
+# its bags are checked for every step (and no second publisher on a plant topic).
 set -euo pipefail
 # shellcheck source=scripts/lib/common.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib/common.sh"
@@ -30,6 +32,7 @@ RATES=(1000 2000 5000 10000 20000 40000)
 BURST_SECONDS=2
 OUTPUT=''
 RT_SCHED=fifo
+OVERWRITE=0
 
 number() {
   [[ "$2" =~ ^[0-9]+([.][0-9]+)?$ ]] && awk "BEGIN{exit !($2 > 0)}" \
@@ -48,6 +51,7 @@ while (($#)); do
       [[ $# -ge 2 && "$2" =~ ^[1-9][0-9]*$ ]] || fail '--repeats needs an integer >= 1'
       REPEATS="$2"; GRAPH_REPEATS="$2"; shift 2 ;;
     --output) [[ $# -ge 2 ]] || fail '--output needs a directory'; OUTPUT="$2"; shift 2 ;;
+    --overwrite) OVERWRITE=1; shift ;;
     --rt-sched)
       [[ $# -ge 2 && ( "$2" == fifo || "$2" == other ) ]] || fail '--rt-sched needs fifo or other'
       RT_SCHED="$2"; shift 2 ;;
@@ -64,11 +68,16 @@ RT_DURATION="$(awk "BEGIN{printf \"%.3f\", $RT_DURATION}")"
 nnref_prepare
 
 OUT="${OUTPUT:-$NNREF_REPO/bags/bench}"
+BAGS=("$OUT"/*.mcap)
+if [[ -e "${BAGS[0]}" ]] && ((!OVERWRITE)); then
+  fail "$OUT already holds recordings (${BAGS[0]}): --overwrite replaces them, --output DIR" \
+    'writes elsewhere'
+fi
+# Every ROS process of this run on its own domain, away from other runs on this machine.
+nnref_own_domain "${NNREF_BENCH_DOMAIN:-}"
 mkdir -p "$OUT/logs" 2>/dev/null || fail "cannot create output directory $OUT"
 OUT="$(cd "$OUT" && pwd)"
 rm -f "$OUT"/*.json "$OUT"/memory.txt "$OUT"/*.mcap "$OUT"/probe.txt
-# Every ROS process of this run on its own domain, away from other runs on this machine.
-export ROS_DOMAIN_ID="${NNREF_BENCH_DOMAIN:-$((100 + $$ % 100))}"
 
 cleanup() {
   nnref_stop_all 5 >/dev/null 2>&1 || true
@@ -116,8 +125,10 @@ wait_plant() {
   ((NNREF_PLANT_RC == 0)) || { echo "[bench] error: the plant of $2 exited non-zero" >&2; return 1; }
 }
 
-# stop_graph PHASE: sample memory, stop everything, fail on an unclean exit.
+# stop_graph PHASE [BAG]: sample memory, stop everything, fail on an unclean exit; then fail
+# when BAG lacks a step or the run is void (nnref_check_recording, one line each).
 stop_graph() {
+  local problems line
   sample_memory
   write_memory "$1"
   nnref_stop_all 10 >"$OUT/logs/stop-$1.txt" || {
@@ -125,6 +136,12 @@ stop_graph() {
     cat "$OUT/logs/stop-$1.txt" >&2
     return 1
   }
+  if [[ -n "${2:-}" ]] && ! problems="$(nnref_check_recording "$2")"; then
+    while IFS= read -r line; do
+      echo "[bench] error: $1: $line" >&2
+    done <<<"$problems"
+    return 1
+  fi
 }
 
 echo "[bench] core: ROS-free closed loop, network, plant ($REPEATS repeats)"
@@ -148,7 +165,8 @@ nnref_start_graph "$OUT/logs/lockstep-recorded" --scenario compensated \
   --record "$OUT/lockstep.mcap" --overwrite -- -p "duration:=$DURATION"
 wait_plant "$((60 + ${DURATION%.*} * 20))" lockstep-recorded \
   || fail 'multi-process lockstep run (recorded) failed'
-stop_graph lockstep-recorded || fail 'multi-process lockstep run (recorded) did not stop cleanly'
+stop_graph lockstep-recorded "$OUT/lockstep.mcap" \
+  || fail 'multi-process lockstep run (recorded) did not stop cleanly or its bag is incomplete'
 python -m nnref.bench.process_bench span "$OUT/logs/lockstep-recorded/plant.log" \
   --output "$OUT/multiproc_recorded.json" >/dev/null
 
@@ -183,7 +201,8 @@ if [[ "$RT_SCHED" == fifo ]]; then
 fi
 wait_plant "$((60 + ${RT_DURATION%.*} * 2))" realtime || fail 'real-time run failed'
 STEAL1="$(python -m nnref.bench.machine steal)"
-stop_graph realtime || fail 'real-time run did not stop cleanly'
+stop_graph realtime "$OUT/realtime.mcap" \
+  || fail 'real-time run did not stop cleanly or its bag is incomplete'
 python -m nnref.bench.process_bench realtime --probe "$OUT/probe.txt" \
   --bag "$OUT/realtime.mcap" --controller-log "$OUT/logs/realtime/controller.log" \
   --sched "$SCHED_LABEL" \

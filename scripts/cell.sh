@@ -11,7 +11,11 @@
 # controller's reference (no compensator). In lockstep the plant waits for the compensator
 # before its first step. --logs: the per-process logs (default bags/logs/cell). Ctrl-C or
 # SIGTERM stops every process this script started. A recorder that fails during the run (a full
-# disk) is reported and the cell runs on unrecorded; the script then exits 1.
+# disk) is reported and the cell runs on unrecorded; the script then exits 1. On ROS_DOMAIN_ID
+# (the compensator's too): refused with one line when a node it would start already runs there.
+# A recorded run is checked at the end: a step missing on a step topic, or a second publisher
+# on a plant topic during the run (another graph or a foreign node: the run is void), is one
+# line each and exit 1.
 set -euo pipefail
 # shellcheck source=scripts/lib/common.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib/common.sh"
@@ -53,10 +57,13 @@ nnref_check_scenario "$SCENARIO" --cells
 LOGS="${LOGS:-$NNREF_REPO/bags/logs/cell}"
 mkdir -p "$LOGS" 2>/dev/null || fail "cannot create the log directory $LOGS"
 
+GRAPH=(--scenario "$SCENARIO" --timing "$TIMING" "${COMPENSATOR[@]}" "${RECORD[@]}")
+mapfile -t NODES < <(nnref_graph_nodes "${GRAPH[@]}")
+nnref_refuse_running "${NODES[@]}"
+
 trap 'echo "[cell] stopping"; nnref_stop_all 10 || true; exit 130' INT TERM
 
-nnref_start_graph "$LOGS" --scenario "$SCENARIO" --timing "$TIMING" "${COMPENSATOR[@]}" \
-  "${RECORD[@]}" -- -p "duration:=$DURATION"
+nnref_start_graph "$LOGS" "${GRAPH[@]}" -- -p "duration:=$DURATION"
 echo "[cell] $SCENARIO, $TIMING; logs in $LOGS"
 [[ "${COMPENSATOR[1]}" == no ]] \
   || echo '[cell] waiting for a compensator on /desired_trajectory (scripts/compensator.sh)'
@@ -82,3 +89,9 @@ for lost in "${NNREF_LOST[@]}"; do
   echo "[cell] error: the recording failed ($lost); ${RECORD[1]} is incomplete" >&2
 done
 ((${#NNREF_LOST[@]} == 0)) || exit 1
+if ((${#RECORD[@]})) && ! problems="$(nnref_check_recording "${RECORD[1]}")"; then
+  while IFS= read -r line; do
+    echo "[cell] error: $line" >&2
+  done <<<"$problems"
+  exit 1
+fi

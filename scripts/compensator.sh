@@ -7,7 +7,8 @@
 #
 # LAW: a compensator law (network, paper, pi, ... and installed plug-ins; the node refuses an
 # unknown one). Runs in the foreground until Ctrl-C or SIGTERM (then it saves the law's state
-# if --save).
+# if --save). On ROS_DOMAIN_ID (the cell's too): refused with one line when a compensator
+# already runs there.
 set -euo pipefail
 # shellcheck source=scripts/lib/common.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib/common.sh"
@@ -38,6 +39,7 @@ while (($#)); do
 done
 
 nnref_prepare
+nnref_refuse_running compensator
 launch="$(mktemp "${TMPDIR:-/tmp}/nnref-compensator.XXXXXX")"
 nnref_graph_args "$launch" --scenario compensated --timing "$TIMING" --start compensator
 mapfile -d "" -t words <"$launch"

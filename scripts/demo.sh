@@ -10,7 +10,7 @@
 # figures/harsh/).
 #
 #   scripts/demo.sh [--duration S] [--scenario NAME] [--realtime [--fifo]] [--output DIR]
-#                   [--publish]
+#                   [--overwrite] [--publish]
 #
 # --scenario runs one scenario (any preset of nnref.core.scenarios). --realtime runs the
 # 200 Hz wall-clock mode instead of lockstep; --fifo then moves plant, controller, compensator
@@ -18,7 +18,13 @@
 # Writes bags/<scenario>.mcap, bags/figures/*.png, bags/results.md, bags/claims.md,
 # bags/metrics.json and the logs of every process under bags/logs/<scenario>/ (--output DIR
 # instead of bags/). --publish also copies the figures to docs/figures/ and the tables into
-# README.md (results and claims markers).
+# README.md (results and claims markers). An output directory that already holds what the demo
+# writes (a bag, the logs or the tables of its scenarios, figures) is refused unless --overwrite.
+# Its own ROS domain: without ROS_DOMAIN_ID a free one (no participant on it, reserved by no
+# other run of this machine); with ROS_DOMAIN_ID that one, refused when an nnref node runs there.
+# Each bag is checked at the end: a step missing on a step topic fails the demo before the
+# analysis; a second publisher on a plant topic during a run (another graph or a foreign node)
+# makes the run void: its table says so and the demo exits 1.
 set -euo pipefail
 # shellcheck source=scripts/lib/common.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib/common.sh"
@@ -30,6 +36,7 @@ TIMING=lockstep
 FIFO=0
 PUBLISH=0
 OUTPUT=''
+OVERWRITE=0
 
 while (($#)); do
   case "$1" in
@@ -42,6 +49,7 @@ while (($#)); do
     --realtime) TIMING=realtime; shift ;;
     --fifo) FIFO=1; shift ;;
     --publish) PUBLISH=1; shift ;;
+    --overwrite) OVERWRITE=1; shift ;;
     --output)
       [[ $# -ge 2 ]] || fail '--output needs a directory'
       OUTPUT="$(realpath -m -- "$2")"; shift 2 ;;
@@ -73,8 +81,27 @@ if ((FIFO)) && ! nnref_fifo_available; then
 fi
 
 BAGS="${OUTPUT:-$NNREF_REPO/bags}"
+# What this run writes; a recording is never replaced without --overwrite (nothing touched).
+existing=()
+for scenario in "${SCENARIOS[@]}"; do
+  for path in "$BAGS/$scenario.mcap" "$BAGS/logs/$scenario"; do
+    [[ ! -e "$path" ]] || existing+=("$path")
+  done
+done
+for path in "$BAGS"/{results.md,claims.md,metrics.json} "$BAGS"/figures/{,harsh/}*.png; do
+  [[ ! -e "$path" ]] || existing+=("$path")
+done
+if ((${#existing[@]})) && ((!OVERWRITE)); then
+  more=''
+  ((${#existing[@]} == 1)) || more=" and $((${#existing[@]} - 1)) more"
+  fail "$BAGS already holds a recording (${existing[0]}$more): --overwrite replaces it," \
+    '--output DIR writes elsewhere'
+fi
+nnref_own_domain "${ROS_DOMAIN_ID:-}"
 mkdir -p "$BAGS/logs" "$BAGS/figures" 2>/dev/null || fail "cannot create output directory $BAGS"
 BAGS="$(cd "$BAGS" && pwd)"
+RECORD_ARGS=()
+((!OVERWRITE)) || RECORD_ARGS=(--overwrite)
 
 on_signal() {
   echo
@@ -91,10 +118,11 @@ show_progress() {
 }
 
 run_scenario() {
-  local scenario="$1" logs="$BAGS/logs/$1" start=$SECONDS
-  rm -rf "$logs"
+  local scenario="$1" logs="$BAGS/logs/$1" start=$SECONDS LOST_BEFORE=${#NNREF_LOST[@]}
+  rm -rf "$logs"  # only there with --overwrite
   nnref_start_graph "$logs" --scenario "$scenario" --timing "$TIMING" \
-    --record "$BAGS/$scenario.mcap" --overwrite -- -p "duration:=$DURATION" -p progress_period:=0.5
+    --record "$BAGS/$scenario.mcap" "${RECORD_ARGS[@]}" -- -p "duration:=$DURATION" \
+    -p progress_period:=0.5
   if ((FIFO)) && ! nnref_realtime_fifo "$logs/plant.log"; then
     echo "[demo] error: '$scenario': could not move the graph to SCHED_FIFO" >&2
     nnref_stop_all 5 >&2 || true
@@ -125,19 +153,36 @@ run_scenario() {
   fi
   # A recorder that died during the run (nnref_wait_plant warned): the scenario ran to its end,
   # its bag is incomplete; reported after the last scenario.
-  while ((${#NNREF_LOST[@]} > ${#FAILED_RECORDINGS[@]})); do
-    FAILED_RECORDINGS+=("'$scenario': ${NNREF_LOST[${#FAILED_RECORDINGS[@]}]}")
-  done
+  if ((${#NNREF_LOST[@]} > LOST_BEFORE)); then
+    FAILED_RECORDINGS+=("'$scenario': ${NNREF_LOST[-1]}")
+    return 0
+  fi
+  # The bag itself: every step of every step topic, no second publisher on a plant topic.
+  local problems line
+  problems="$(nnref_check_recording "$BAGS/$scenario.mcap")" || true
+  while IFS= read -r line; do
+    case "$line" in
+      '') ;;
+      *': void: '*) VOID_RUNS+=("'$scenario': $line") ;;
+      *) INCOMPLETE+=("'$scenario': $line") ;;
+    esac
+  done <<<"$problems"
 }
 
-echo "[demo] $TIMING, ${DURATION} s of sim time per scenario: ${SCENARIOS[*]}"
+echo "[demo] $TIMING, ${DURATION} s of sim time per scenario: ${SCENARIOS[*]}; on" \
+  "$NNREF_DOMAIN_NOTE"
 FAILED_RECORDINGS=()
+INCOMPLETE=()
+VOID_RUNS=()
 for scenario in "${SCENARIOS[@]}"; do
   run_scenario "$scenario"
 done
-if ((${#FAILED_RECORDINGS[@]})); then
+if ((${#FAILED_RECORDINGS[@]} + ${#INCOMPLETE[@]})); then
   for failed in "${FAILED_RECORDINGS[@]}"; do
     echo "[demo] error: the recording of $failed; the run completed, its bag is incomplete" >&2
+  done
+  for line in "${INCOMPLETE[@]}" "${VOID_RUNS[@]}"; do
+    echo "[demo] error: $line" >&2
   done
   echo "[demo] no analysis: not every bag is complete (logs: $BAGS/logs/)" >&2
   exit 1
@@ -153,7 +198,10 @@ analyze() {
     shift
   done
   shift
-  ros2 run nnref analyze "${bags[@]}" "${labels[@]}" "$@"
+  local rc=0
+  ros2 run nnref analyze "${bags[@]}" "${labels[@]}" "$@" || rc=$?
+  # 3 (nnref.analysis.cli.VOID_STATUS): a void run, its table says so; the demo fails below.
+  ((rc == 0 || (rc == 3 && ${#VOID_RUNS[@]}))) || exit "$rc"
 }
 
 echo
@@ -171,7 +219,7 @@ else
 fi
 analyze "${SCENARIOS[@]}" -- --json >"$BAGS/metrics.json"
 
-if ((PUBLISH)); then
+if ((PUBLISH && ${#VOID_RUNS[@]} == 0)); then  # void results are never published
   python "$NNREF_REPO/scripts/lib/publish_results.py" "$BAGS" "$NNREF_REPO"
 fi
 echo
@@ -181,3 +229,10 @@ echo "[demo] figures: $BAGS/figures/"
 echo "[demo] table:   $BAGS/results.md (JSON: $BAGS/metrics.json)"
 [[ -n "$SCENARIO" ]] || echo "[demo] claims:  $BAGS/claims.md"
 echo "[demo] logs:    $BAGS/logs/"
+if ((${#VOID_RUNS[@]})); then
+  for line in "${VOID_RUNS[@]}"; do
+    echo "[demo] error: $line" >&2
+  done
+  echo '[demo] error: void runs: their results are not those of this graph (the table says so)' >&2
+  exit 1
+fi

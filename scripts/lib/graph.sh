@@ -80,10 +80,23 @@ nnref_graph_args() {
   python -m nnref.nodes.graph.spec launch "$@" >"$file"
 }
 
+# nnref_graph_nodes SPEC_OPTION...: print the names of the nodes nnref_graph_args would start,
+# one a line.
+nnref_graph_nodes() {
+  local words=() word start=1
+  mapfile -d '' -t words < <(python -m nnref.nodes.graph.spec launch "$@")
+  for word in "${words[@]}"; do
+    ((start)) && printf '%s\n' "$word"
+    start=0
+    [[ -n "$word" ]] || start=1
+  done
+}
+
 # nnref_start_graph LOGDIR SPEC_OPTION... [-- PLANT_ARG...]: start the nodes of
 # nnref_graph_args SPEC_OPTION..., in its order (the plant last, with the PLANT_ARGs), each
 # with its log LOGDIR/NAME.log; the arguments are kept in LOGDIR/graph.args. Run from the
-# repository root.
+# repository root. NNREF_GRAPH_SPEC and NNREF_GRAPH_LOGS keep the options and LOGDIR for
+# nnref_check_recording.
 nnref_start_graph() {
   local logs="$1" spec=() words=() cmd=() word
   shift
@@ -93,6 +106,8 @@ nnref_start_graph() {
   done
   (($#)) && shift
   mkdir -p "$logs"
+  NNREF_GRAPH_SPEC=("${spec[@]}")
+  NNREF_GRAPH_LOGS="$logs"
   nnref_graph_args "$logs/graph.args" "${spec[@]}" || return 2
   mapfile -d '' -t words <"$logs/graph.args"
   for word in "${words[@]}"; do
@@ -237,4 +252,113 @@ nnref_stop_all() {
   NNREF_NAMES=()
   NNREF_LOGS=()
   return "$status"
+}
+
+# nnref_check_recording BAG: after a recorded run of nnref_start_graph (its spec options, its
+# plant's log): print one line per problem of BAG and fail, or print nothing. A problem: the
+# run is void (a second publisher appeared on a plant topic: another graph or a foreign node
+# fed it), or a step topic of the graph lacks steps of the plant's run ('TOPIC misses M of N
+# steps (first: ...)'); see nnref.analysis.integrity.
+nnref_check_recording() {
+  local bag="$1" finished steps=0 period=0.005 topics=()
+  finished="$(grep -oE 'finished [0-9]+ steps \(t = [0-9.]+ s\)' \
+    "$NNREF_GRAPH_LOGS/plant.log" 2>/dev/null | tail -n 1 || true)"
+  if [[ -n "$finished" ]]; then
+    steps="$(awk '{print $2}' <<<"$finished")"
+    ((steps == 0)) || period="$(awk -v n="$steps" '{printf "%.9g", $6 / n}' <<<"$finished")"
+  fi
+  mapfile -t topics < <(python -m nnref.nodes.graph.spec steps "${NNREF_GRAPH_SPEC[@]}")
+  python -m nnref.analysis.integrity "$bag" "${topics[@]}" --steps "$steps" --period "$period"
+}
+
+# --- ROS domains: one graph per domain (issue 19) ------------------------------------------
+# Two graphs on one domain answer each other's plants. A run that can have a domain of its own
+# takes one (nnref_own_domain: the demo, the benchmark); the cell and the compensator, started
+# apart, must share the user's, and refuse to start a node that already runs there
+# (nnref_refuse_running).
+
+# The domains nnref_own_domain picks from: 0 is ROS's default, 1-100 and 150-229 are the tests'
+# (tests/conftest.py, tests/reliability/processes.py), which take theirs without looking: a run
+# that found one of them free could meet a test starting there. Probed NNREF_DOMAIN_BATCH at a
+# time. Fast DDS has no domain above 232 (its ports).
+NNREF_DOMAIN_FIRST=101
+NNREF_DOMAIN_LAST=149
+NNREF_DOMAIN_MAX=232
+NNREF_DOMAIN_BATCH=8
+# Where the reservations of this machine's runs are (nnref_lock_domain).
+NNREF_DOMAIN_LOCKS="${NNREF_DOMAIN_LOCKS:-/tmp}"
+
+# nnref_lock_domain DOMAIN: reserve DOMAIN for this script and every process it starts: a
+# flock on NNREF_DOMAIN_LOCKS/nnref-domain-DOMAIN.lock through a descriptor they all inherit
+# (NNREF_DOMAIN_FD), held until the last of them exits. Fails when another run holds it.
+nnref_lock_domain() {
+  local file="$NNREF_DOMAIN_LOCKS/nnref-domain-$1.lock" fd
+  [[ -e "$file" ]] || (umask 0 && : >>"$file") 2>/dev/null || true
+  # read-only: another user's file works too; stderr quiet for this open only ('exec 2>...'
+  # would silence the whole script)
+  { exec {fd}<"$file"; } 2>/dev/null || return 1
+  if ! flock -n "$fd"; then
+    exec {fd}<&-
+    return 1
+  fi
+  NNREF_DOMAIN_FD="$fd"
+}
+
+# nnref_refuse_running [NAME...]: fail with one line when a node NAME (default: any nnref node)
+# already runs on ROS_DOMAIN_ID (one look at the ROS graph, at most about 5 s).
+nnref_refuse_running() {
+  local found
+  found="$(python -m nnref.nodes.graph.domains running "$@")" \
+    || fail 'cannot read the ROS graph (python -m nnref.nodes.graph.domains failed)'
+  [[ -z "$found" ]] || fail "$(paste -sd, - <<<"$found" | sed 's/,/, /g') already running on" \
+    "ROS domain ${ROS_DOMAIN_ID:-0}: a second graph there would answer its plant (stop it, or" \
+    'use another ROS_DOMAIN_ID)'
+}
+
+# nnref_own_domain [DOMAIN]: put this run on a ROS domain of its own and export ROS_DOMAIN_ID.
+# DOMAIN given (the user's): that one, refused with one line when another run on this machine
+# reserved it or an nnref node already runs on it. None: the first free one of
+# NNREF_DOMAIN_FIRST..NNREF_DOMAIN_LAST (reserved by no run, no participant seen on it), from a
+# place that depends on this process, so that runs started together spread. Reserved until
+# the run ends (nnref_lock_domain); NNREF_DOMAIN_NOTE says how it was chosen.
+nnref_own_domain() {
+  local given="${1:-}" span start i d batch=() fds=() free k fd chosen=''
+  if [[ -n "$given" ]]; then
+    [[ "$given" =~ ^[0-9]+$ ]] && ((10#$given <= NNREF_DOMAIN_MAX)) \
+      || fail "ROS_DOMAIN_ID must be a number from 0 to $NNREF_DOMAIN_MAX, got '$given'"
+    nnref_lock_domain "$given" || fail "ROS domain $given is taken by another nnref run on" \
+      'this machine (unset ROS_DOMAIN_ID to get a free one)'
+    export ROS_DOMAIN_ID="$given"
+    nnref_refuse_running
+    NNREF_DOMAIN_NOTE="ROS domain $given (ROS_DOMAIN_ID)"
+    return 0
+  fi
+  span=$((NNREF_DOMAIN_LAST - NNREF_DOMAIN_FIRST + 1))
+  start=$((($$ + RANDOM) % span))
+  for ((i = 0; i < span; i++)); do
+    [[ -z "$chosen" ]] || break
+    d=$((NNREF_DOMAIN_FIRST + (start + i) % span))
+    if nnref_lock_domain "$d"; then
+      batch+=("$d")
+      fds+=("$NNREF_DOMAIN_FD")
+    fi
+    ((${#batch[@]} == NNREF_DOMAIN_BATCH || (i == span - 1 && ${#batch[@]}))) || continue
+    free="$(python -m nnref.nodes.graph.domains free "${batch[@]}")" \
+      || fail 'cannot read the ROS graph (python -m nnref.nodes.graph.domains failed)'
+    for k in "${!batch[@]}"; do  # keep the first free one, release the others
+      if [[ -z "$chosen" ]] && grep -qx "${batch[$k]}" <<<"$free"; then
+        chosen="${batch[$k]}"
+        NNREF_DOMAIN_FD="${fds[$k]}"
+      else
+        fd="${fds[$k]}"
+        exec {fd}<&-
+      fi
+    done
+    batch=()
+    fds=()
+  done
+  [[ -n "$chosen" ]] || fail "no free ROS domain in $NNREF_DOMAIN_FIRST-$NNREF_DOMAIN_LAST" \
+    '(each is reserved or has participants): export ROS_DOMAIN_ID to choose one'
+  export ROS_DOMAIN_ID="$chosen"
+  NNREF_DOMAIN_NOTE="ROS domain $chosen (free; export ROS_DOMAIN_ID to choose)"
 }

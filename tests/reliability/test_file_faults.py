@@ -284,7 +284,7 @@ def test_demo_completes_the_run_when_its_recording_fails(small_disk, tmp_path):
     small_disk.bind(disk / 'nominal.mcap', output / 'nominal.mcap')  # only the bag is full
     before = _nnref_processes()
     demo = _script([ROOT / 'scripts' / 'demo.sh', '--scenario', 'nominal', '--duration', '2',
-                    '--output', output])
+                    '--output', output, '--overwrite'])  # the bag's file is there
     out, err = _finish(demo, 200)
     assert demo.returncode == 1, out + err
     assert 'nominal     finished 2.0 s of sim time' in out, out + err
@@ -411,8 +411,10 @@ def test_foreign_messages_in_a_recorded_cell(tmp_path):
     """Foreign messages in a recorded cell change neither the run nor its metrics.
 
     A foreign participant publishes a 3-joint state, a jumping reference and pre-1970 stamps:
-    the cell runs on (exit 0), the bag is final, its torques are those of the clean core run,
-    and the analysis gives the clean run's metrics.
+    the cell runs on, the bag is final, its torques are those of the clean core run, and the
+    analysis gives the clean run's metrics. A second publisher on /joint_states makes the run
+    void all the same (issue 19: it cannot be told apart from another graph's): the cell
+    exits 1 with one line saying so, the report is marked void.
     """
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Vector3Stamped
@@ -453,8 +455,11 @@ def test_foreign_messages_in_a_recorded_cell(tmp_path):
         out, err = _finish(cell, 150)
     finally:
         foreign.close()
-    assert cell.returncode == 0, out + err
+    assert cell.returncode == 1, out + err
     assert 'finished 400 steps' in out
+    errors = [line for line in err.splitlines() if line.startswith('[cell] error:')]
+    assert len(errors) == 1 and errors[0].startswith(
+        f'[cell] error: {bag_path}: void: a second publisher on /joint_states'), err
     _no_traceback_in_cell_logs()
     recorder_log = (CELL_LOGS / 'recorder.log').read_text()
     assert recorder_log.count('before 1970') == 3, recorder_log  # 2 warnings + the summary
@@ -480,5 +485,6 @@ def test_foreign_messages_in_a_recorded_cell(tmp_path):
     assert report.ignored['/controller/reference_trajectory'] == {'conflict': 1}
     assert report.ignored['/compensator/correction'] == {'not_a_plant_step': 1}
     assert 'the controller reported' in report.note
+    assert report.void.startswith('a second publisher on /joint_states during the run')
     print(f'foreign messages in a recorded cell: y max error {report.metrics.y_max_error:.6f} m '
           f'(clean {clean.y_max_error:.6f} m); {report.note}')

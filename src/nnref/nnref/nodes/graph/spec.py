@@ -17,7 +17,8 @@ is derived here from the scenario presets (``core.scenarios``) and the wiring
 Command line (for scripts): ``python -m nnref.nodes.graph.spec scenarios
 [--cells|--demo|--paper|--harsh]`` prints scenario names; ``... launch --scenario NAME [options]``
 prints, per node to start, its name and its arguments, each ended by a NUL byte, a node
-ended by an empty field.
+ended by an empty field; ``... steps --scenario NAME [the same options]`` prints the recorded
+topics that have a message for every step (``Graph.step_topics``), one a line.
 """
 
 import argparse
@@ -147,11 +148,19 @@ class NodeRun:
 
 @dataclass(frozen=True)
 class Graph:
-    """The nodes of one run, in start order; ``compensator``: the graph has one."""
+    """The nodes of one run, in start order; ``compensator``: the graph has one.
+
+    step_topics: the recorded topics with a message for every step 0 .. N-1 of a complete
+    bag (the scripts' completeness check): in lockstep every step topic of the nodes this run
+    starts (one started elsewhere, a compensator on another machine, may be killed and
+    restarted, its steps held by the controller), in real time the plant's (the other nodes
+    answer the latest data, not every step).
+    """
 
     scenario: str
     compensator: bool
     runs: tuple
+    step_topics: tuple = ()
 
     def run(self, name):
         """Return the NodeRun of node ``name``."""
@@ -188,9 +197,14 @@ def graph(scenario, *, timing='lockstep', compensator=None, start=None, elsewher
     published = [_remapped(topic, remaps.get(name, ()))
                  for name in members for topic in ENDPOINTS[name].publishes]
     runs = {}
+    recorded = [t for t in DEFAULT_RECORDED_TOPICS
+                if t in published and t not in (CLOCK, DIAGNOSTICS)]
+    own = {_remapped(topic, remaps.get(name, ())) for name in started
+           for topic in ENDPOINTS[name].publishes
+           if timing == 'lockstep' or name == 'plant'}
+    stepped = [t for t in recorded if t in own]
     if record:
-        waits = [t for t in DEFAULT_RECORDED_TOPICS
-                 if t in published and t not in (STEP_CLOCK, CLOCK, DIAGNOSTICS)]
+        waits = [t for t in recorded if t != STEP_CLOCK]
         runs['recorder'] = NodeRun('recorder', _files('recorder', scenario, files, directory),
                                    parameters=(('output', record), ('overwrite', overwrite),
                                                ('wait_for_topics', waits)))
@@ -204,7 +218,8 @@ def graph(scenario, *, timing='lockstep', compensator=None, start=None, elsewher
         runs[name] = NodeRun(name, _files(name, scenario, files, directory),
                              remaps=remaps.get(name, ()), parameters=tuple(parameters))
     return Graph(scenario, with_compensator,
-                 tuple(runs[name] for name in START_ORDER if name in runs))
+                 tuple(runs[name] for name in START_ORDER if name in runs),
+                 tuple(stepped) if record else ())
 
 
 def _remapped(topic, remaps):
@@ -226,17 +241,19 @@ def main(argv=None):
     names.add_argument('--demo', action='store_true', help="only the demo's scenarios")
     names.add_argument('--paper', action='store_true', help="only the paper's three runs")
     names.add_argument('--harsh', action='store_true', help='only the harsh pair')
-    launch = sub.add_parser('launch', help='print the nodes to start and their arguments')
-    launch.add_argument('--scenario', required=True)
-    launch.add_argument('--timing', default='lockstep', choices=('lockstep', 'realtime'))
-    launch.add_argument('--compensator', default='auto', choices=('auto', 'yes', 'no'))
-    launch.add_argument('--start', help='comma-separated nodes to start (default: all)')
-    launch.add_argument('--elsewhere', default='',
-                        help='comma-separated nodes of the graph started elsewhere')
-    launch.add_argument('--record', help='bag to record (starts a recorder)')
-    launch.add_argument('--overwrite', action='store_true', help='replace an existing bag')
-    launch.add_argument('--extra-subscribers', type=int, default=0)
-    launch.add_argument('--config', help='directory of the parameter files')
+    for command, text in (('launch', 'print the nodes to start and their arguments'),
+                          ('steps', 'print the recorded topics with a message every step')):
+        launch = sub.add_parser(command, help=text)
+        launch.add_argument('--scenario', required=True)
+        launch.add_argument('--timing', default='lockstep', choices=('lockstep', 'realtime'))
+        launch.add_argument('--compensator', default='auto', choices=('auto', 'yes', 'no'))
+        launch.add_argument('--start', help='comma-separated nodes to start (default: all)')
+        launch.add_argument('--elsewhere', default='',
+                            help='comma-separated nodes of the graph started elsewhere')
+        launch.add_argument('--record', help='bag to record (starts a recorder)')
+        launch.add_argument('--overwrite', action='store_true', help='replace an existing bag')
+        launch.add_argument('--extra-subscribers', type=int, default=0)
+        launch.add_argument('--config', help='directory of the parameter files')
     ns = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if ns.command == 'scenarios':
         chosen = (CELL_NAMES if ns.cells else DEMO_SCENARIOS if ns.demo else
@@ -255,6 +272,9 @@ def main(argv=None):
         print(f'{parser.prog}: error: {exc}', file=sys.stderr)
         return 2
     out = sys.stdout
+    if ns.command == 'steps':
+        out.write(''.join(f'{topic}\n' for topic in spec.step_topics))
+        return 0
     for run in spec.runs:
         out.write(''.join(f'{word}\0' for word in (run.name, *run.ros_args(), '')))
     return 0
