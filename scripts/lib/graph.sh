@@ -291,8 +291,11 @@ NNREF_DOMAIN_LOCKS="${NNREF_DOMAIN_LOCKS:-/tmp}"
 # nnref_lock_domain DOMAIN: reserve DOMAIN for this script and every process it starts: a
 # flock on NNREF_DOMAIN_LOCKS/nnref-domain-DOMAIN.lock through a descriptor they all inherit
 # (NNREF_DOMAIN_FD), held until the last of them exits. Fails when another run holds it.
+# Without flock(1) (util-linux) nothing is reserved: the look at the graph remains.
 nnref_lock_domain() {
   local file="$NNREF_DOMAIN_LOCKS/nnref-domain-$1.lock" fd
+  NNREF_DOMAIN_FD=''
+  command -v flock >/dev/null || return 0
   [[ -e "$file" ]] || (umask 0 && : >>"$file") 2>/dev/null || true
   # read-only: another user's file works too; stderr quiet for this open only ('exec 2>...'
   # would silence the whole script)
@@ -351,7 +354,7 @@ nnref_own_domain() {
         NNREF_DOMAIN_FD="${fds[$k]}"
       else
         fd="${fds[$k]}"
-        exec {fd}<&-
+        [[ -z "$fd" ]] || exec {fd}<&-
       fi
     done
     batch=()
