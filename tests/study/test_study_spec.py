@@ -206,21 +206,27 @@ def test_method_that_does_not_apply_gives_error_runs_not_a_spec_error():
 
 
 def test_the_standard_suite_loads():
-    """config/studies/robustness.yaml is a valid spec covering issue 12's factors."""
+    """config/studies/robustness.yaml is a valid spec covering issues 12's and 21's factors."""
     from study_helpers import ROOT
 
     spec = load_spec(ROOT / 'config' / 'studies' / 'robustness.yaml')
     names = {c.name for c in spec.conditions}
-    assert {'base', 'wall_stiffness', 'desired_force', 'model_family', 'friction', 'wall_slope',
-            'wall_offset', 'noise', 'y_frequency', 'latency', 'harsh', 'hard', 'random',
-            'drift'} <= names
-    assert [m.name for m in spec.methods] == ['none', 'network', 'pi', 'paper']
+    assert {'base', 'wall_stiffness', 'desired_force', 'force_profile', 'model_family',
+            'friction', 'payload', 'tilt', 'wall_slope', 'wall_offset', 'noise', 'y_frequency',
+            'y_amplitude', 'y_centre', 'approach_speed', 'latency', 'harsh', 'harsh_crossed',
+            'hard', 'random', 'convergence', 'convergence_harsh'} <= names
+    assert [m.name for m in spec.methods] == ['none', 'repetitive', 'network', 'pi',
+                                              'pi_force', 'paper']
     assert all(c.seeds == (1, 2, 3, 4, 5) for c in spec.conditions)
-    assert {c.duration for c in spec.conditions} == {5.0, 180.0}
+    assert {c.duration for c in spec.conditions} == {5.0, 60.0}
     data = yaml.safe_load((ROOT / 'config' / 'studies' / 'robustness.yaml').read_text())
     stiffness = next(c for c in data['conditions'] if c['name'] == 'wall_stiffness')
     values = stiffness['sweep']['wall_stiffness']
     assert min(values) == 1000.0 and max(values) == 50000.0
+    amplitude = next(c for c in data['conditions'] if c['name'] == 'y_amplitude')
+    assert min(amplitude['sweep']['y_amplitude']) == 0.01
+    latency = next(c for c in data['conditions'] if c['name'] == 'latency')
+    assert max(latency['sweep']['latency']) == 3
 
 
 def test_the_readme_example_spec_is_valid(tmp_path):

@@ -27,7 +27,12 @@ import sys
 import time
 
 from nnref.core.simulation import fused_unavailable, prepare_fused
-from nnref.study.measures import failed_run, plot_series, run_simulation
+from nnref.study.measures import (
+    failed_run,
+    plot_series,
+    run_simulation,
+    WINDOW_MIN_DURATION_S,
+)
 from nnref.study.plan import canonical, plan_runs, simulation_key, unique_simulations
 from nnref.study.publish import publish, published_figures
 from nnref.study.report import (
@@ -122,6 +127,29 @@ def _simulate_worst(executor, spec, runs, rows, count):
     return {method: [(row, series[a], series[b]) for row, a, b in picks
                      if series[a] is not None and series[b] is not None]
             for method, picks in chosen.items()}
+
+
+def _simulate_long(executor, spec, runs):
+    """Return {condition: [(method, series)]} of the long conditions' runs, first seed.
+
+    Every method and the nominal reference (the exact-model limit), simulated again for
+    ``figures.plot_convergence``.
+    """
+    long = [c for c in spec.conditions if c.duration >= WINDOW_MIN_DURATION_S]
+    chosen, jobs = {}, {}
+    for c in long:
+        mine = [r for r in runs if r.condition == c.name and r.point == 0
+                and r.seed == c.seeds[0] and r.scenario is not None
+                and (r.role == 'method' or r.method == 'nominal')]
+        chosen[c.name] = []
+        for r in mine:
+            task = (canonical(r.scenario), r.duration)
+            key = 'series-' + simulation_key(*task)
+            jobs[key] = task
+            chosen[c.name].append((r.method, key))
+    series = executor.map(plot_series, _longest_first(jobs))
+    return {name: [(m, series[k]) for m, k in picks if series[k] is not None]
+            for name, picks in chosen.items()}
 
 
 def _longest_first(jobs):
@@ -322,7 +350,8 @@ def _study(args):
 
                 print('[study] figures (the worst runs simulated again)', file=sys.stderr)
                 picks = _simulate_worst(executor, spec, runs, rows, args.worst)
-                figures = write_figures(executor, spec, rows, picks, figures_dir)
+                figures = write_figures(executor, spec, rows, picks, figures_dir,
+                                        _simulate_long(executor, spec, runs))
     except ClusterError as exc:
         _fail(str(exc))
     except KeyboardInterrupt:

@@ -5,7 +5,10 @@
   factor: the share that passes, and the worst (largest over seeds and the other factors) ratio
   of the method's RMS force and y errors to the uncompensated run's;
 - ``worst_<method>.png``: force and y error over time of the method's worst runs, simulated
-  again (deterministic: the very runs of the table), against the uncompensated run.
+  again (deterministic: the very runs of the table), against the uncompensated run;
+- ``convergence.png``: for each long condition (60 s runs), the RMS force and y errors per 1 s
+  window of every method and of the nominal reference (the exact-model limit), first seed,
+  simulated again: does a law keep learning toward the limit, or settle on a floor?
 
 Each figure is a job (``render``: PNG bytes) that the study's executor runs, in parallel on a
 cluster.
@@ -165,15 +168,62 @@ def plot_worst_runs(method, picks, path):
     return _save(figure, path)
 
 
-PLOTS = {'overview': plot_overview, 'map': plot_condition_maps, 'worst': plot_worst_runs}
+CONVERGENCE_WINDOW_S = 1.0
 
 
-def figure_jobs(spec, rows, worst):
+def window_rms(t, error, window=CONVERGENCE_WINDOW_S):
+    """Return (window ends [s], RMS of ``error`` per window of ``window`` s)."""
+    index = np.floor(np.asarray(t) / window).astype(int)
+    ends, rms = [], []
+    for i in range(index.max() + 1):
+        chunk = np.asarray(error)[index == i]
+        if chunk.size:
+            ends.append((i + 1) * window)
+            rms.append(float(np.sqrt(np.mean(chunk ** 2))))
+    return np.array(ends), np.array(rms)
+
+
+def plot_convergence(spec, long_series, path):
+    """RMS force and y errors per 1 s window to the end of each long condition's runs.
+
+    long_series: {condition: [(method, series)]} of ``measures.plot_series``, the nominal
+    reference among them (drawn dashed: the exact-model limit).
+    """
+    names = list(long_series)
+    figure, grid = plt.subplots(2, len(names), squeeze=False, layout='constrained',
+                                figsize=(5.0 * len(names), 6.5))
+    for col, name in enumerate(names):
+        top, bottom = grid[0, col], grid[1, col]
+        for method, series in long_series[name]:
+            style = {'linestyle': '--', 'color': 'k'} if method == 'nominal' else {}
+            ends, force = window_rms(series['t'], series['force'] - series['desired_force'])
+            top.semilogy(ends, force, label=method, **style)
+            ends, y = window_rms(series['t'], series['y_error'])
+            bottom.semilogy(ends, y * 1e3, label=method, **style)
+        top.set_title(f'{name}: RMS error per {CONVERGENCE_WINDOW_S:g} s window', fontsize=9)
+        top.set_ylabel('true force [N]')
+        bottom.set(xlabel='time [s]', ylabel='y [mm]')
+        for axes in (top, bottom):
+            axes.grid(True, which='both', alpha=0.4)
+        top.legend(fontsize=7, ncol=2)
+    figure.suptitle(f'{spec.name}: convergence (first seed; nominal = exact model, no '
+                    'friction)', fontsize=10)
+    return _save(figure, path)
+
+
+PLOTS = {'overview': plot_overview, 'map': plot_condition_maps, 'worst': plot_worst_runs,
+         'convergence': plot_convergence}
+
+
+def figure_jobs(spec, rows, worst, long_series=None):
     """Return {file name: job for ``render``} of every figure of a study.
 
-    worst: {method: picks for ``plot_worst_runs``}; a map job gets only its condition's rows.
+    worst: {method: picks for ``plot_worst_runs``}; long_series: for ``plot_convergence`` (no
+    figure when empty); a map job gets only its condition's rows.
     """
     jobs = {'overview.png': ('overview', (spec, rows))}
+    if long_series:
+        jobs['convergence.png'] = ('convergence', (spec, long_series))
     for c in spec.conditions:
         mine = [r for r in rows if r['condition'] == c.name]
         jobs[f'map_{c.name}.png'] = ('map', (spec, mine, c))
@@ -191,16 +241,16 @@ def render(job):
     return buffer.getvalue()
 
 
-def write_figures(executor, spec, rows, worst, directory):
+def write_figures(executor, spec, rows, worst, directory, long_series=None):
     """Render every figure of a study with ``executor`` (in parallel on a cluster); return paths.
 
-    worst: {method: picks for ``plot_worst_runs``}.
+    worst: {method: picks for ``plot_worst_runs``}; long_series: for ``plot_convergence``.
     """
     os.makedirs(directory, exist_ok=True)
     # Keys unique to this study: a shared cluster must not hand it another study's figure.
     token = uuid.uuid4().hex[:16]
     jobs = {f'nnref-figure-{token}-{name}': job
-            for name, job in figure_jobs(spec, rows, worst).items()}
+            for name, job in figure_jobs(spec, rows, worst, long_series).items()}
     images = executor.map(render, jobs)
     paths = []
     for key, data in images.items():

@@ -29,7 +29,7 @@ def published_block(readme_text):
 def published_figures(spec, paths):
     """Return the figure paths worth a place in docs/: overview, worst runs, sweep maps."""
     maps = {f'map_{c.name}.png' for c in spec.conditions if c.design in ('sweep', 'product')}
-    return [p for p in paths if os.path.basename(p) == 'overview.png'
+    return [p for p in paths if os.path.basename(p) in ('overview.png', 'convergence.png')
             or os.path.basename(p).startswith('worst_') or os.path.basename(p) in maps]
 
 
