@@ -37,6 +37,7 @@ from nnref.study.plan import canonical, plan_runs, simulation_key, unique_simula
 from nnref.study.publish import publish, published_figures
 from nnref.study.report import (
     assemble,
+    convergence_table,
     format_summary,
     table_columns,
     verdict_table,
@@ -379,7 +380,8 @@ def _study(args):
             shown = os.path.relpath(args.spec)
             shown = args.spec if shown.startswith('..') else shown
             written = publish('.', shown, verdict_table(spec, rows),
-                              published_figures(spec, figures), summary_path)
+                              published_figures(spec, figures), summary_path,
+                              convergence_table(spec, rows))
         except (OSError, ValueError) as exc:
             _fail(f'--publish: {exc}')
         print(f'[study] published: the table in {written[0]}, the summary in {written[1]}, '

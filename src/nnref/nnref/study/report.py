@@ -7,7 +7,13 @@ the same bit for bit for the same spec (floats are written with ``repr``, which 
 import csv
 import math
 
-from nnref.study.measures import COLUMNS, failed_run
+from nnref.study.measures import (
+    COLUMNS,
+    failed_run,
+    WINDOW_MIN_DURATION_S,
+    WINDOW_S,
+    WINDOWS,
+)
 from nnref.study.verdict import judge
 
 IDENTITY = ('run_id', 'condition', 'point', 'seed', 'method', 'role', 'duration_s')
@@ -166,6 +172,32 @@ def verdict_table(spec, rows):
     return '\n'.join(lines) + '\n'
 
 
+def convergence_table(spec, rows):
+    """Return the markdown table of the long conditions: the RMS errors per 10 s window.
+
+    A cell is the worst seed's RMS true-force error [N] / RMS y error [mm] of one window, per
+    method and for the nominal reference (the exact-model limit). '' when the spec has no long
+    condition.
+    """
+    long = [c for c in spec.conditions if c.duration >= WINDOW_MIN_DURATION_S]
+    if not long:
+        return ''
+    count = max(min(WINDOWS, int(round(c.duration / WINDOW_S))) for c in long)
+    heads = [f'{i * WINDOW_S:g}-{(i + 1) * WINDOW_S:g} s' for i in range(count)]
+    lines = ['| condition | method | ' + ' | '.join(heads) + ' |',
+             '|---|---|' + '---:|' * count]
+    for c in long:
+        for m in [m.name for m in spec.methods] + ['nominal', 'uncompensated']:
+            these = [r for r in rows if r['condition'] == c.name and r['method'] == m]
+            cells = []
+            for i in range(count):
+                force = _worst(these, f'force_rms_w{i}_N', 1.0)
+                y = _worst(these, f'y_rms_w{i}_m', 1e3)
+                cells.append(f'{force} / {y}')
+            lines.append(f'| {c.name} | {m} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
 def _worst(rows, column, scale):
     values = [r[column] for r in rows if r['status'] == 'ok']
     if not values:
@@ -219,6 +251,12 @@ def format_summary(spec, rows, simulations):
             'or loses contact is beyond the sealed controller: its runs are counted apart '
             '(+n beyond), not as fails.', '',
             '## Verdict per condition', '', verdict_table(spec, rows).rstrip(), '']
+    convergence = convergence_table(spec, rows)
+    if convergence:
+        out += ['## Convergence', '',
+                'The long conditions, per 10 s window: the worst seed\'s RMS true-force error '
+                '[N] / RMS y error [mm]; nominal is the exact-model limit.', '',
+                convergence.rstrip(), '']
     errors = {}
     for r in rows:
         if r['status'] != 'ok':
