@@ -254,7 +254,7 @@ def format_summary(spec, rows, simulations):
     convergence = convergence_table(spec, rows)
     if convergence:
         out += ['## Convergence', '',
-                'The long conditions, per 10 s window: the worst seed\'s RMS true-force error '
+                "The long conditions, per 10 s window: the worst seed's RMS true-force error "
                 '[N] / RMS y error [mm]; nominal is the exact-model limit.', '',
                 convergence.rstrip(), '']
     errors = {}
