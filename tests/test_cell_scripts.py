@@ -1,21 +1,11 @@
 """scripts/cell.sh (the sealed side) and scripts/compensator.sh (in front of it) work apart."""
 
-import os
-import pathlib
-import signal
 import subprocess
 
 import pytest
+from script_helpers import cell_with_compensator, ROOT
 
 from nnref.analysis.reader import read_bag
-
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-
-
-def _start(args):
-    return subprocess.Popen(['bash', *args], cwd=ROOT, stdin=subprocess.DEVNULL,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env=dict(os.environ), start_new_session=True)
 
 
 @pytest.mark.slow
@@ -23,22 +13,9 @@ def _start(args):
 def test_compensator_script_in_front_of_the_cell(tmp_path):
     """The cell waits for the compensator, runs 1 s in lockstep, and both stop cleanly."""
     bag = tmp_path / 'cell.mcap'
-    cell = _start([str(ROOT / 'scripts' / 'cell.sh'), '--duration', '1.0', '--record',
-                   str(bag)])
-    comp = _start([str(ROOT / 'scripts' / 'compensator.sh'), '--save',
-                   str(tmp_path / 'w.json')])
-    try:
-        cell_out, _ = cell.communicate(timeout=150)
-        assert cell.returncode == 0, cell_out
-        assert 'finished 200 steps' in cell_out
-        comp.send_signal(signal.SIGINT)
-        comp_out, _ = comp.communicate(timeout=30)
-        assert comp.returncode == 0, comp_out
-    finally:
-        for p in (cell, comp):
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait(timeout=10)
+    cell_out, _ = cell_with_compensator(['--duration', '1.0', '--record', str(bag)],
+                                        ['--save', str(tmp_path / 'w.json')])
+    assert 'finished 200 steps' in cell_out
     assert (tmp_path / 'w.json').stat().st_size > 100
     messages = read_bag(str(bag)).messages
     # Every step is there; a step re-published after a slow start may appear twice.

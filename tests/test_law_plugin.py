@@ -8,17 +8,15 @@ environment would make it, without changing that environment for the other tests
 
 import csv
 import os
-import pathlib
 import re
-import signal
 import subprocess
 import sys
 
 import pytest
+from script_helpers import cell_with_compensator, ROOT
 
 from nnref.analysis.reader import read_bag
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 SECTION = '## Write your own law'
 
 
@@ -88,24 +86,8 @@ print(diff, float(np.abs(core.phi).max()), float(np.abs(core.tau - off.tau).max(
 def test_the_plugin_law_runs_as_the_compensator_node(plugin, tmp_path):
     """scripts/compensator.sh --method observer in front of scripts/cell.sh: every step."""
     bag = tmp_path / 'cell.mcap'
-
-    def start(args):
-        return subprocess.Popen(['bash', *args], cwd=ROOT, stdin=subprocess.DEVNULL,
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                env=plugin, start_new_session=True)
-    cell = start([str(ROOT / 'scripts' / 'cell.sh'), '--duration', '1.0', '--record', str(bag)])
-    comp = start([str(ROOT / 'scripts' / 'compensator.sh'), '--method', 'observer'])
-    try:
-        cell_out, _ = cell.communicate(timeout=150)
-        assert cell.returncode == 0, cell_out
-        comp.send_signal(signal.SIGINT)
-        comp_out, _ = comp.communicate(timeout=30)
-        assert comp.returncode == 0, comp_out
-    finally:
-        for p in (cell, comp):
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait(timeout=10)
+    cell_with_compensator(['--duration', '1.0', '--record', str(bag)], ['--method', 'observer'],
+                          env=plugin)
     corrections = read_bag(str(bag)).messages['/compensator/correction']
     stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in corrections}
     assert len(stamps) == 200
