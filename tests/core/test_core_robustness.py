@@ -2,7 +2,8 @@
 
 The whole suite (walls, forces, models, latency, noise, long runs) is the robustness study
 (config/studies/robustness.yaml); these tests keep the published claims honest near the
-default: every learning constant of nnref's law scaled by 0.7 and 1.3, seeds 1-3.
+default: every learning constant of the default law (method 'repetitive') scaled by 0.7 and
+1.3, seeds 1-3.
 """
 
 import itertools
@@ -28,7 +29,8 @@ def cell_errors():
     return {cell: _errors(simulate(scenario(cell), 5.0)) for cell in set(CELLS.values())}
 
 
-CONSTANTS = ('tracker_gains', 'map_rates', 'force_rate', 'tracker_leak')
+CONSTANTS = ('initial_kappa', 'tracker_leak', 'map_rates', 'map_share', 'memory_rates',
+             'rescue_limit')
 VARIANTS = [(preset, seed, name, scale) for preset in CELLS for seed, name, scale in
             [(1, None, 1.0), (2, None, 1.0), (3, None, 1.0)]
             + list(itertools.product((1,), CONSTANTS, (0.7, 1.3)))]
@@ -50,8 +52,8 @@ def test_targets_hold_for_seeds_and_constants_within_30_percent(preset, seed, na
     base = scenario(preset)
     factors = {'seed': seed}
     if name is not None:
-        value = getattr(base.compensator.learning, name)
-        factors[f'compensator.learning.{name}'] = _scaled(value, scale)
+        value = getattr(base.compensator.repetitive, name)
+        factors[f'compensator.repetitive.{name}'] = _scaled(value, scale)
     result = simulate(with_factors(base, factors), 5.0)
     force, y = _errors(result)
     u_force, u_y = cell_errors[CELLS[preset]]
