@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from nnref.core.friction import JointFriction
-from nnref.core.kernel import column_dot, dot, sum_of_squares
+from nnref.core.kernel import column_dot, dot, dot_first, sum_of_squares
 from nnref.core.laws import registry
 from nnref.core.laws.base import Law
 from nnref.core.model import TwoLinkParameters
@@ -66,12 +66,13 @@ def assert_same_run(a, b):
 
 
 def test_compiled_sums_add_as_sum_does(jit):
-    """The compiled dot, column_dot and sum_of_squares equal CPython's sum exactly.
+    """The compiled dot, dot_first, column_dot and sum_of_squares equal CPython's sum exactly.
 
     Terms over 32 decades, cancelling ones, -0.0: the Neumaier sum of 3.12+ included.
     """
     compiled = [jit(lambda a, b: dot(a, b)), jit(lambda a, rows, i: column_dot(a, rows, i)),
-                jit(lambda rows, more: sum_of_squares(rows, more))]
+                jit(lambda rows, more: sum_of_squares(rows, more)),
+                jit(lambda a, b, n: dot_first(a, b, n))]
     rng = random.Random(4)
     for _ in range(2000):
         n, m = rng.randint(1, 12), rng.randint(1, 5)
@@ -80,6 +81,9 @@ def test_compiled_sums_add_as_sum_does(jit):
         rows = [[rng.choice((x, -x, 1e-300)) for x in b] for _ in range(m)]
         expected = sum(x * y for x, y in zip(a, b))
         assert dot(a, b) == compiled[0](np.array(a), np.array(b)) == expected
+        k = rng.randint(1, n)
+        expected = sum(x * y for x, y in zip(a[:k], b))
+        assert dot_first(a, b, k) == compiled[3](np.array(a), np.array(b), k) == expected
         i = rng.randrange(n)
         expected = sum(x * row[i] for x, row in zip(a, rows))
         assert column_dot(a[:m], rows, i) == compiled[1](np.array(a[:m]), np.array(rows), i)

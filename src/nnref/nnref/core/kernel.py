@@ -10,15 +10,15 @@ ROS node runs: no numba import, nothing to compile). ``nnref.core.fused`` (the f
 (``register_all``), so the same bodies are compiled into its closed loop.
 
 Sums of products are the exception: their reference is CPython's ``sum`` (``dot``,
-``column_dot``, ``sum_of_squares``: ``sum(map(mul, ...))`` as the code always had, fast in
-CPython), and numba compiles an equivalent (``compiled_as``, registered by ``fused`` in their
-place) that adds exactly as ``sum`` adds floats: plain left-to-right addition up to 3.11,
-Neumaier's compensated addition from 3.12 (tests/core/test_core_fused.py checks them against
-``sum``).
+``dot_first``, ``column_dot``, ``sum_of_squares``: ``sum(map(mul, ...))`` as the code always
+had, fast in CPython), and numba compiles an equivalent (``compiled_as``, registered by
+``fused`` in their place) that adds exactly as ``sum`` adds floats: plain left-to-right
+addition up to 3.11, Neumaier's compensated addition from 3.12
+(tests/core/test_core_fused.py checks them against ``sum``).
 """
 
 import hashlib
-from itertools import chain
+from itertools import chain, islice
 import math
 from operator import mul
 import os
@@ -49,6 +49,11 @@ def compiled_as(function):
 def dot(a, b):
     """Return the sum of the products a[i] * b[i] (``sum``)."""
     return sum(map(mul, a, b))
+
+
+def dot_first(a, b, n):
+    """Return the sum of the products a[i] * b[i] for i < n, n >= 1 (``sum``)."""
+    return sum(map(mul, islice(a, n), b))
 
 
 def column_dot(a, rows, i):
@@ -82,12 +87,17 @@ def sum_end(f, c):
     return f
 
 
-@compiled_as(dot)
-def _dot(a, b):
+@compiled_as(dot_first)
+def _dot_first(a, b, n):
     f, c = 0.0 + a[0] * b[0], 0.0  # sum() starts from the int 0: 0 + x (-0.0 becomes 0.0)
-    for i in range(1, len(a)):
+    for i in range(1, n):
         f, c = sum_add(f, c, a[i] * b[i])
     return sum_end(f, c)
+
+
+@compiled_as(dot)
+def _dot(a, b):
+    return _dot_first(a, b, len(a))
 
 
 @compiled_as(column_dot)

@@ -233,20 +233,26 @@ def numbers(value, shape, where):
 def impedance_command(sample, gains):
     """Return (V_p, V_f) [m/s^2]: what eq. (10)'s law commands for the raw reference (phi = 0).
 
+    sample: ``Sample``; gains: ``ImpedanceGains``; ``command`` is the kernel.
+    """
+    return command(sample_tuple(sample), gains_tuple(gains))
+
+
+@kernel
+def command(s, g):
+    """Return (V_p, V_f) [m/s^2]: what eq. (10)'s law commands for the raw reference (phi = 0).
+
     V_p = ydd_d + (B eps_dot + K eps) / M                  (y)
     V_f = xdd'_e + (F_d - F_e + B E_dot) / m               (x, contact)
     V_f = xdd'_e + (F_d + B E_dot + K E) / m               (x, free space)
     with the sealed controller's published gains and contact decision: the compensator can
-    compute the command of the controller it cannot open.
+    compute the command of the controller it cannot open. s: a sample tuple; g: ``gains_tuple``.
     """
-    g, r, s = gains, sample.raw, sample
-    v_p = r.ay + (g.position_damping * (r.vy - s.vy)
-                  + g.position_stiffness * (r.y - s.y)) / g.position_mass
-    if s.contact:
-        v_f = r.ax + (s.f_d - s.fx + g.force_damping * (r.vx - s.vx)) / g.force_mass
+    v_p = s[RAY] + (g[1] * (s[RVY] - s[VY]) + g[2] * (s[RY] - s[Y])) / g[0]
+    if s[CONTACT] != 0.0:
+        v_f = s[RAX] + (s[FD] - s[FX] + g[4] * (s[RVX] - s[VX])) / g[3]
     else:
-        v_f = r.ax + (s.f_d + g.force_damping * (r.vx - s.vx)
-                      + g.free_space_stiffness * (r.x - s.x)) / g.force_mass
+        v_f = s[RAX] + (s[FD] + g[4] * (s[RVX] - s[VX]) + g[5] * (s[RX] - s[X])) / g[3]
     return v_p, v_f
 
 
