@@ -17,7 +17,7 @@ import pytest
 
 from nnref.core.friction import JointFriction
 from nnref.core.kernel import column_dot, dot, dot_first, sum_of_squares
-from nnref.core.laws import registry
+from nnref.core.laws import registry, repetitive
 from nnref.core.laws.base import Law
 from nnref.core.model import TwoLinkParameters
 from nnref.core.network import (
@@ -30,7 +30,7 @@ from nnref.core.network import (
 )
 from nnref.core.plant import Plant, PlantConfig, rk4_step
 from nnref.core.scenarios import scenario, SCENARIO_NAMES, with_factors
-from nnref.core.simulation import SERIES, simulate
+from nnref.core.simulation import ClosedLoop, SERIES, simulate
 from nnref.core.wall import Wall
 from nnref.study.plan import plan_runs, unique_simulations
 from nnref.study.spec import load_spec
@@ -152,7 +152,7 @@ LATENCY_3 = replace(scenario('compensated'), name='compensated-latency-3', laten
 
 RUNS = {f'{sc.name}-{method}': with_factors(sc, {'compensator.method': method})
         for sc in [scenario(name) for name in SCENARIO_NAMES] + [LATENCY_3]
-        if sc.compensator is not None for method in ('network', 'paper', 'pi')}
+        if sc.compensator is not None for method in ('repetitive', 'network', 'paper', 'pi')}
 RUNS.update({name: scenario(name) for name in SCENARIO_NAMES
              if scenario(name).compensator is None})
 
@@ -189,7 +189,68 @@ def test_a_sample_of_the_suite_fused_equals_python():
         seen['held'] += o.references_held > 0
         methods.add(sc.compensator.method if sc.compensator else None)
     assert all(seen.values()), seen  # the sample covers the guard, the stop, latency, noise
-    assert methods == {None, 'network', 'paper', 'pi'}
+    assert methods == {None, 'repetitive', 'network', 'paper', 'pi'}
+
+
+COMPENSATED = scenario('compensated')
+BRANCHES = {
+    # the x command rescaled from free space on (the controller's own x loop unstable)
+    'rescue': ({'model_kind': 'identity', 'model_inertia_scale': 0.75},
+               lambda law: law.rescue and law.x_gain > 1.0),
+    # the x gain fitted over the approach (no latency), the memories' kernel as configured
+    'x-gain': ({}, lambda law: not law.rescue and law.x_gain != 1.0 and law.lag == 0),
+    # latency 2 identified once the memories learn: their kernel widens to 3 x smoothing
+    'lag-2': ({'latency': 2}, lambda law: law.lag == 2 and law.kernel_state().misc[
+        repetitive.HALF] == 3 * law.config.repetitive.smoothing),
+    # latency 3: the widest kernel window the state is sized for
+    'lag-3': ({'latency': 3, 'seed': 3}, lambda law: law.lag == 3 and law.kernel_state().misc[
+        repetitive.HALF] == 4 * law.config.repetitive.smoothing),
+    # the period given, not measured
+    'fixed-period': ({'compensator.repetitive.task_period': 2.0},
+                     lambda law: law.period == 2.0 and law.identification[1]),
+    # the guard trips and relearns (the reset kernel, a smaller gain scale)
+    'relearn': ({'model_kind': 'identity', 'model_inertia_scale': 1.5},
+                lambda law: law.scale < 1.0),
+    # no learning: the outputs of the initial state only
+    'frozen': ({'compensator.mode': 'frozen'},
+               lambda law: law.memories is not None and law.identification == (False, False, 0)),
+}
+
+
+def law_after(sc, duration):
+    """Return the compensator's law after ``duration`` seconds of the objects' closed loop."""
+    loop = ClosedLoop(sc)
+    for _ in range(int(round(duration / sc.plant.period))):
+        loop.step()
+    return loop.compensator.law
+
+
+@pytest.mark.parametrize('factors,check', list(BRANCHES.values()), ids=list(BRANCHES))
+def test_each_branch_of_the_repetitive_law_fused_equals_python(factors, check):
+    """5 s runs that take each of the repetitive law's branches: both paths, bit for bit."""
+    sc = with_factors(COMPENSATED, factors)
+    fused, python = simulate(sc, 5.0, path='fused'), simulate(sc, 5.0, path='python')
+    assert_same_run(fused, python)
+    assert check(law_after(sc, 5.0))  # the run does take the branch
+
+
+def test_the_repetitive_reset_kernel_gives_the_initial_state():
+    """The reset kernel (what the fused loop runs on 'relearn') equals a new law's state."""
+    config = COMPENSATED.compensator
+    law = repetitive.RepetitiveLaw(config)
+    loop = ClosedLoop(COMPENSATED)
+    for _ in range(600):  # in contact, identified, memories learning
+        m = loop.plant.measure()
+        raw, f_d = loop.task.sample(m.t), loop.task.desired_force(m.t)
+        law.step(loop.compensator.sample(m, raw, f_d), True)
+        loop.step()
+    assert law.memories is not None and law.identification[0]
+    st = law.kernel_state()
+    repetitive.repetitive_reset(law.params, st, 0.5)
+    new = repetitive.RepetitiveLaw(config, 0.5).kernel_state()
+    assert st._replace(net=None) == new._replace(net=None)
+    for name in ('w1', 'w2', 'dw1', 'dw2', 'flags'):  # the rest: work buffers of a forward
+        assert getattr(st.net, name) == getattr(new.net, name), name
 
 
 class _NoKernel(Law):
@@ -207,9 +268,9 @@ def test_the_object_path_runs_what_has_no_kernel(monkeypatch):
     assert simulate(last_good, 0.1).path == 'python'
     with pytest.raises(ValueError, match="no fused path for this scenario: the envelope's"):
         simulate(last_good, 0.1, path='fused')
-    monkeypatch.setitem(registry.LAWS, 'network', _NoKernel)
+    monkeypatch.setitem(registry.LAWS, sc.compensator.method, _NoKernel)
     assert simulate(sc, 0.1).path == 'python'
-    with pytest.raises(ValueError, match="the law 'network' has no kernel"):
+    with pytest.raises(ValueError, match=f"the law '{sc.compensator.method}' has no kernel"):
         simulate(sc, 0.1, path='fused')
     with pytest.raises(ValueError, match='path must be one of'):
         simulate(sc, 0.1, path='c')
