@@ -169,7 +169,15 @@ class DaskExecutor(SerialExecutor):
         return self
 
     def __exit__(self, *exc):
-        """Close the client and the embedded cluster."""
+        """Close the client and the embedded cluster.
+
+        Left on an exception (an interruption), the futures still in flight are cancelled by
+        the close, and the scheduler logs each one it can no longer gather ('Couldn't gather
+        keys ... forgotten'): expected then, and not the user's business, so distributed's
+        loggers say only what is critical from there on.
+        """
+        if exc and exc[0] is not None:
+            logging.getLogger('distributed').setLevel(logging.CRITICAL)
         if self.client is not None:
             self.client.close()
         if self.cluster is not None:

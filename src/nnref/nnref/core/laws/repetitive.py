@@ -179,8 +179,10 @@ arrays in the fused path; sizes fixed by the configuration, ``state_sizes``):
 
 - net: the network map (``NetworkData``), u: its input this step, prev: the last sample tuple;
 - misc: the scalars (``MISC``; flags are 1.0 / 0.0, counts are floats);
-- memories: 2 rows (y, x) of ``bins`` values per row (the first ``misc[BINS]`` are in use);
-  loaded: 2 rows of a loaded state's memories, used once the period matches;
+- memories: 2 rows (y, x) of ``bins`` values per row (the first ``misc[BINS]`` are in use;
+  ``misc[LARGEST_Y]``, ``misc[LARGEST_X]``: their largest magnitude, ``largest``);
+  loaded: 2 rows of a loaded state's memories (1 value each without one), used once the
+  period matches;
 - windows: 4 rows (positions y, errors y, positions x, errors x) of the memories' kernel
   windows, oldest first (``misc[WINDOW_Y]``, ``misc[WINDOW_X]`` in them); weights: the
   zero-phase kernel (its first 2 ``misc[HALF]`` + 1);
@@ -200,14 +202,14 @@ MISC = ('period_known', 'period', 'anchor_known', 'anchor', 'clock_started', 'cl
         'memory_rate_x', 'free_cross', 'free_square', 'settled', 'settled_steps',
         'has_previous', 'applied_p', 'applied_f', 'acted', 'prbs', 'dithers', 'ident_count',
         'ident_done', 'ident_clear', 'ident_lag', 'square_y', 'square_x', 'approach_n',
-        'signal_p', 'signal_f')
+        'largest_y', 'largest_x', 'signal_p', 'signal_f')
 """The scalars of ``RepetitiveState.misc``, by index (the constants below)."""
 (PERIOD_KNOWN, PERIOD, ANCHOR_KNOWN, ANCHOR, CLOCK_STARTED, CLOCK_T, CLOCK_VY, UP_KNOWN, UP,
  DOWN_KNOWN, DOWN, MEMORIES_READY, BINS, HALF, WINDOW_Y, WINDOW_X, LOADED_READY, LOADED_BINS,
  THETA_P, THETA_F, LAG, X_GAIN, RESCUE, SCALE, KAPPA_NOW, MAP_RATE_Y, MAP_RATE_X,
  MEMORY_RATE_Y, MEMORY_RATE_X, FREE_CROSS, FREE_SQUARE, SETTLED, SETTLED_STEPS, HAS_PREVIOUS,
  APPLIED_P, APPLIED_F, ACTED, PRBS, DITHERS, IDENT_COUNT, IDENT_DONE, IDENT_CLEAR, IDENT_LAG,
- SQUARE_Y, SQUARE_X, APPROACH_N, SIGNAL_P, SIGNAL_F) = range(len(MISC))
+ SQUARE_Y, SQUARE_X, APPROACH_N, LARGEST_Y, LARGEST_X, SIGNAL_P, SIGNAL_F) = range(len(MISC))
 ACTED_FIELDS = ('theta_p', 'theta_f', 'has_position', 'position', 'wall', 'settled')
 """What a row of ``RepetitiveState.acted`` holds: the tracker, the memory read position (if
 the memories existed), the wall correction and the contact state of that step's output."""
@@ -359,6 +361,33 @@ def triangle(weights, half):
 
 
 @kernel
+def largest(values, bins):
+    """Return max(abs(v) for v in values[:bins]) as Python's ``max`` finds it (NaN: first only)."""
+    best = abs(values[0])
+    for i in range(1, bins):
+        v = abs(values[i])
+        if v > best:
+            best = v
+    return best
+
+
+@kernel
+def memory_add(values, bins, i, amount, m, field):
+    """Add ``amount`` to values[i], keeping m[field] = ``largest(values, bins)``.
+
+    It only changes when the new magnitude is above it, or when the largest one (or a NaN)
+    changed: then it is found again (the health kernel reads it at every step).
+    """
+    old = abs(values[i])
+    values[i] += amount
+    new = abs(values[i])
+    if new > m[field]:
+        m[field] = new
+    elif old != old or new != new or (old == m[field] and new != old):
+        m[field] = largest(values, bins)
+
+
+@kernel
 def memory_read(values, bins, position):
     """Return the value of a periodic table of ``bins`` at ``position`` (linear interpolation)."""
     i = int(position)
@@ -368,13 +397,14 @@ def memory_read(values, bins, position):
 
 @kernel
 def memory_learn(values, bins, positions, errors, count, weights, length, position, error,
-                 rate):
+                 rate, m, field):
     """Take the error of a step at its position; learn the window's middle. Return the count.
 
     The window holds the (position, error) of the last ``length`` = len(kernel) steps, oldest
     first (``count`` of them); once it is full it adds ``rate`` times their kernel average at
     the position in the middle of the window: a zero-phase filter (the Q filter of repetitive
-    control), and no value ahead of the one in use changes within the period.
+    control), and no value ahead of the one in use changes within the period. m[field]: the
+    memory's largest magnitude (``memory_add``).
     """
     if count == length:
         for j in range(length - 1):
@@ -390,8 +420,8 @@ def memory_learn(values, bins, positions, errors, count, weights, length, positi
     amount = rate * dot_first(weights, errors, length)
     i = int(middle)
     f = middle - i
-    values[i % bins] += (1.0 - f) * amount
-    values[(i + 1) % bins] += f * amount
+    memory_add(values, bins, i % bins, (1.0 - f) * amount, m, field)
+    memory_add(values, bins, (i + 1) % bins, f * amount, m, field)
     return count
 
 
@@ -414,6 +444,7 @@ def allocate(p, st):
         values = st.memories[row]
         for i in range(bins):
             values[i] = st.loaded[row][i] if use else 0.0
+        m[LARGEST_Y + row] = largest(values, bins)
     m[MEMORIES_READY], m[BINS], m[HALF], m[LOADED_READY] = 1.0, float(bins), half, 0.0
     m[WINDOW_Y], m[WINDOW_X] = 0.0, 0.0
 
@@ -641,11 +672,12 @@ def learn_from(p, st, s, slot):
     if m[MEMORIES_READY] != 0.0 and has_position != 0.0:
         bins, length, w = int(m[BINS]), 2 * int(m[HALF]) + 1, st.windows
         m[WINDOW_Y] = memory_learn(st.memories[0], bins, w[0], w[1], int(m[WINDOW_Y]),
-                                   st.weights, length, position, needed_y, m[MEMORY_RATE_Y])
+                                   st.weights, length, position, needed_y, m[MEMORY_RATE_Y],
+                                   m, LARGEST_Y)
         if settled:
             m[WINDOW_X] = memory_learn(st.memories[1], bins, w[2], w[3], int(m[WINDOW_X]),
                                        st.weights, length, position, needed_x,
-                                       m[MEMORY_RATE_X])
+                                       m[MEMORY_RATE_X], m, LARGEST_X)
         else:
             m[WINDOW_X] = 0.0
     if settled:
@@ -728,19 +760,24 @@ def repetitive_health(p, st):
     worst = weight_norm(st.net.w1, st.net.w2)
     if m[MEMORIES_READY] != 0.0:
         for row in range(2):
-            values = st.memories[row]
-            largest = abs(values[0])
-            for i in range(1, int(m[BINS])):
-                v = abs(values[i])
-                if v > largest:  # as max() (larger): a NaN first stays, later ones do not
-                    largest = v
-            worst = larger(worst, 10.0 * largest / p.max_correction[row])
+            worst = larger(worst, 10.0 * m[LARGEST_Y + row] / p.max_correction[row])
     return worst
 
 
 @kernel
 def repetitive_reset(p, st, scale):
     """Return to the initial state: nothing learned, the initial features, gains x scale."""
+    for rows in (st.memories, st.loaded, st.windows, st.dithers, st.correlations, st.acted,
+                 st.acted_u):
+        zero_rows(rows)
+    for values in (st.u, st.prev, st.weights, st.approach, st.slope):
+        zero(values)
+    repetitive_start(p, st, scale)
+
+
+@kernel
+def repetitive_start(p, st, scale):
+    """Start from a state whose containers are zero: the initial features, gains x scale."""
     restart(st.net, st.w1, st.w2)
     m = st.misc
     clear(m, SCALE, scale)
@@ -750,11 +787,6 @@ def repetitive_reset(p, st, scale):
     m[MAP_RATE_Y], m[MAP_RATE_X] = scale * p.map_rates[0], scale * p.map_rates[1]
     m[MEMORY_RATE_Y], m[MEMORY_RATE_X] = scale * p.memory_rates[0], scale * p.memory_rates[1]
     m[PRBS], m[IDENT_DONE] = p.prbs, 1.0 - p.identifying
-    for rows in (st.memories, st.loaded, st.windows, st.dithers, st.correlations, st.acted,
-                 st.acted_u):
-        zero_rows(rows)
-    for values in (st.u, st.prev, st.weights, st.approach, st.slope):
-        zero(values)
 
 
 class RepetitiveLaw(KernelLaw):
@@ -785,11 +817,11 @@ class RepetitiveLaw(KernelLaw):
             return [[0.0] * length for _ in range(n)]
 
         self._data = RepetitiveState(
-            None, [0.0] * 4, [0.0] * 15, [0.0] * len(MISC), rows(2, bins), rows(2, bins),
+            None, [0.0] * 4, [0.0] * 15, [0.0] * len(MISC), rows(2, bins), rows(2, 1),
             rows(4, width), [0.0] * width, rows(MAX_LAG + 1, 2), rows(MAX_LAG + 1, 2),
             [0.0] * 8, [0.0] * 5, rows(HISTORY, len(ACTED_FIELDS)), rows(HISTORY, 4),
             *self.network.weights())
-        repetitive_reset(self.params, self.kernel_state(), scale)
+        repetitive_start(self.params, self.kernel_state(), scale)
 
     def kernel_state(self):
         """Return the ``RepetitiveState`` of this law (its own lists)."""
@@ -874,14 +906,14 @@ class RepetitiveLaw(KernelLaw):
             bins = max(1, int(round(period / self.config.period)))
             memories = numbers(state['memories'], (2, bins), 'memories')
         self.network.load_state(state['network'])
-        data, m = self._data, self._data.misc
+        m = self._data.misc
         m[LOADED_READY] = 0.0
-        if memories is not None:
-            now = m[MEMORIES_READY] != 0.0 and m[BINS] == len(memories[0])
-            into = data.memories if now else data.loaded
-            for row, values in zip(into, memories):
-                row[:len(values)] = values
-            if not now:
-                m[LOADED_READY], m[LOADED_BINS] = 1.0, float(len(memories[0]))
-        data.slope[:] = slope
+        if memories is not None and m[MEMORIES_READY] != 0.0 and m[BINS] == len(memories[0]):
+            for row, values in enumerate(memories):
+                self._data.memories[row][:len(values)] = values
+                m[LARGEST_Y + row] = largest(values, len(values))
+        elif memories is not None:
+            self._data = self._data._replace(loaded=memories)
+            m[LOADED_READY], m[LOADED_BINS] = 1.0, float(len(memories[0]))
+        self._data.slope[:] = slope
         m[LAG], m[X_GAIN] = float(lag), x_gain
