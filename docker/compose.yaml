@@ -25,7 +25,7 @@ x-nnref: &nnref
   init: true
 
 services:
-  # The 'compensated' scenario as the graph spec gives it (nnref/nodes/graph/spec.py: graph(
+  # The 'compensated' scenario as the graph spec gives it (nnref/lockstep/spec.py: graph(
   # 'compensated', record='bags/compose.mcap', overwrite=True, directory='config');
   # tests/test_lint.py checks it): in lockstep the plant waits for the four subscribers of
   # /joint_states (controller, trajectory, compensator, recorder), and the recorder subscribes

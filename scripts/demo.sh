@@ -83,12 +83,12 @@ nnref_prepare
 NNREF_COMPENSATOR_ARGS=("${LAW_ARGS[@]}")
 if [[ -n "$SCENARIO" ]]; then
   nnref_check_scenario "$SCENARIO"
-  if ((${#LAW_ARGS[@]})) && grep -qxF -- "$SCENARIO" < <(python -m nnref.nodes.graph.spec scenarios --cells); then
+  if ((${#LAW_ARGS[@]})) && grep -qxF -- "$SCENARIO" < <(python -m nnref.lockstep.spec scenarios --cells); then
     fail "--method, --policy: '$SCENARIO' runs no compensator (e.g. compensated)"
   fi
   SCENARIOS=("$SCENARIO")
 else
-  mapfile -t SCENARIOS < <(python -m nnref.nodes.graph.spec scenarios --demo)
+  mapfile -t SCENARIOS < <(python -m nnref.lockstep.spec scenarios --demo)
 fi
 if ((FIFO)) && ! nnref_fifo_available; then
   fail '--fifo: this user may not use SCHED_FIFO (needs CAP_SYS_NICE, e.g. root or rtprio)'
@@ -225,8 +225,8 @@ else
   # One table of every scenario; the paper's figures from its three runs, the harsh pair's
   # own figures in figures/harsh/ (both as the graph spec names them).
   analyze "${SCENARIOS[@]}" -- --markdown "$BAGS/results.md" --claims "$BAGS/claims.md"
-  mapfile -t paper < <(python -m nnref.nodes.graph.spec scenarios --paper)
-  mapfile -t harsh < <(python -m nnref.nodes.graph.spec scenarios --harsh)
+  mapfile -t paper < <(python -m nnref.lockstep.spec scenarios --paper)
+  mapfile -t harsh < <(python -m nnref.lockstep.spec scenarios --harsh)
   analyze "${paper[@]}" -- --figures "$BAGS/figures" >/dev/null
   mkdir -p "$BAGS/figures/harsh"
   analyze "${harsh[@]}" -- --figures "$BAGS/figures/harsh" >/dev/null

@@ -11,7 +11,7 @@ import pytest
 from nnref.analysis.reader import read_bag
 from nnref.core.scenarios import scenario
 from nnref.core.simulation import simulate
-from nnref.nodes.graph.spec import DEMO_SCENARIOS
+from nnref.lockstep.spec import DEMO_SCENARIOS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 STEP_TOPICS = ('/joint_states', '/ft_sensor/wrench', '/controller/reference_trajectory',

@@ -108,7 +108,7 @@ def test_compose_environment_is_the_one_the_two_host_test_proves():
 
 def test_compose_services_are_the_graph_spec():
     """Each service runs what the graph spec gives for the compensated, recorded graph."""
-    from nnref.nodes.graph.spec import graph
+    from nnref.lockstep.spec import graph
 
     services = yaml.safe_load((ROOT / 'docker' / 'compose.yaml').read_text())['services']
     spec = graph('compensated', record='bags/compose.mcap', overwrite=True, directory='config')

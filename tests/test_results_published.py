@@ -7,7 +7,7 @@ from nnref.analysis.report import BagReport, format_claims, format_markdown
 from nnref.analysis.signals import signals_from_simulation
 from nnref.core.scenarios import scenario
 from nnref.core.simulation import simulate
-from nnref.nodes.graph.spec import DEMO_SCENARIOS
+from nnref.lockstep.spec import DEMO_SCENARIOS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 

@@ -53,10 +53,10 @@ nnref_prepare() {
 }
 
 # nnref_check_scenario NAME [--cells|--demo]: fail unless NAME is one of the scenarios that
-# `python -m nnref.nodes.graph.spec scenarios` lists (after nnref_prepare).
+# `python -m nnref.lockstep.spec scenarios` lists (after nnref_prepare).
 nnref_check_scenario() {
   local name="$1" names
   shift
-  names="$(python -m nnref.nodes.graph.spec scenarios "$@")"
+  names="$(python -m nnref.lockstep.spec scenarios "$@")"
   grep -qxF -- "$name" <<<"$names" || fail "unknown scenario '$name' ($(paste -sd, - <<<"$names" | sed 's/,/, /g'))"
 }

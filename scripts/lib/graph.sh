@@ -70,14 +70,14 @@ nnref_realtime_fifo() {
 }
 
 # nnref_graph_args FILE SPEC_OPTION...: write to FILE the nodes of the graph and their
-# arguments, as `python -m nnref.nodes.graph.spec launch SPEC_OPTION...` gives them (the one
+# arguments, as `python -m nnref.lockstep.spec launch SPEC_OPTION...` gives them (the one
 # place that knows which nodes run, their parameter files, remaps and start counts): per node
 # its name and its arguments, each ended by a NUL byte, the node by an empty field. Fails with
 # the spec's one-line error.
 nnref_graph_args() {
   local file="$1"
   shift
-  python -m nnref.nodes.graph.spec launch "$@" >"$file"
+  python -m nnref.lockstep.spec launch "$@" >"$file"
 }
 
 # Arguments given to the compensator after its own (e.g. -p method:=policy), by
@@ -88,7 +88,7 @@ NNREF_COMPENSATOR_ARGS=()
 # one a line.
 nnref_graph_nodes() {
   local words=() word start=1
-  mapfile -d '' -t words < <(python -m nnref.nodes.graph.spec launch "$@")
+  mapfile -d '' -t words < <(python -m nnref.lockstep.spec launch "$@")
   for word in "${words[@]}"; do
     ((start)) && printf '%s\n' "$word"
     start=0
@@ -272,7 +272,7 @@ nnref_check_recording() {
     steps="$(awk '{print $2}' <<<"$finished")"
     ((steps == 0)) || period="$(awk -v n="$steps" '{printf "%.9g", $6 / n}' <<<"$finished")"
   fi
-  mapfile -t topics < <(python -m nnref.nodes.graph.spec steps "${NNREF_GRAPH_SPEC[@]}")
+  mapfile -t topics < <(python -m nnref.lockstep.spec steps "${NNREF_GRAPH_SPEC[@]}")
   python -m nnref.analysis.integrity "$bag" "${topics[@]}" --steps "$steps" --period "$period"
 }
 

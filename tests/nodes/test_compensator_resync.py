@@ -3,6 +3,7 @@
 import pytest
 
 from nnref.core.signals import ReferencePoint
+from nnref.lockstep.topics import CORRECTION, REFERENCE_TRAJECTORY
 from nnref.nodes.compensator_node import CompensatorNode
 from nnref.nodes.interface.messages import (
     clock_msg,
@@ -12,7 +13,6 @@ from nnref.nodes.interface.messages import (
     trajectory_msg,
     wrench_msg,
 )
-from nnref.nodes.interface.topics import CORRECTION, REFERENCE_TRAJECTORY
 
 STEPS = StepClock(0.005)
 RAW = ReferencePoint(x=0.505, y=0.0)

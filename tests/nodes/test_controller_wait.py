@@ -44,13 +44,13 @@ def test_no_target_yet_waits_without_counting_misses(ros_context):
     """
     from nnref.core.model import TwoLinkArm
     from nnref.core.signals import ReferencePoint
+    from nnref.lockstep.topics import JOINT_COMMAND
     from nnref.nodes.interface.messages import (
         joint_state_msg,
         target_wrench_msg,
         trajectory_msg,
         wrench_msg,
     )
-    from nnref.nodes.interface.topics import JOINT_COMMAND
 
     node = ControllerNode(context=ros_context)
     try:

@@ -7,8 +7,8 @@ import sys
 import pytest
 
 from nnref.core.scenarios import CELLS, SCENARIO_NAMES
-from nnref.nodes.graph import spec
-from nnref.nodes.interface.topics import (
+from nnref.lockstep import spec
+from nnref.lockstep.topics import (
     DESIRED_TRAJECTORY,
     ENDPOINTS,
     INTERFACE_TYPES,
@@ -97,7 +97,7 @@ def test_bad_requests_are_one_line_errors():
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, '-m', 'nnref.nodes.graph.spec', *args],
+    return subprocess.run([sys.executable, '-m', 'nnref.lockstep.spec', *args],
                           capture_output=True, timeout=60)
 
 

@@ -4,11 +4,11 @@ import time
 
 from rclpy.node import Node
 
+from nnref.lockstep.topics import ENDPOINTS, JOINT_STATES
 from nnref.nodes.compensator_node import CompensatorNode
 from nnref.nodes.controller_node import ControllerNode
 from nnref.nodes.interface.messages import MESSAGE_TYPES
 from nnref.nodes.interface.qos import STEP_QOS
-from nnref.nodes.interface.topics import ENDPOINTS, JOINT_STATES
 
 
 def _spin(executor, seconds, until=lambda: False):

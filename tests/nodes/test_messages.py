@@ -5,9 +5,9 @@ import random
 from rclpy.serialization import deserialize_message, serialize_message
 
 from nnref.core.signals import ReferencePoint
+from nnref.lockstep.topics import INTERFACE_TYPES
 from nnref.nodes.interface import messages
 from nnref.nodes.interface.messages import MESSAGE_TYPES, StepClock
-from nnref.nodes.interface.topics import INTERFACE_TYPES
 
 
 def _builders(rng):

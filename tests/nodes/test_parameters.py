@@ -8,11 +8,11 @@ import yaml
 
 from nnref.core.compensator import CompensatorConfig
 from nnref.core.scenarios import scenario
+from nnref.lockstep.spec import config_dir, node_param_files
 from nnref.nodes.compensator_node import CompensatorNode
 from nnref.nodes.controller_node import ControllerNode
 from nnref.nodes.graph.config_files import files, node_leaves
 from nnref.nodes.graph.in_process import run_graph
-from nnref.nodes.graph.spec import config_dir, node_param_files
 from nnref.nodes.plant_node import PlantNode
 from nnref.nodes.recorder_node import RecorderNode
 from nnref.nodes.runtime.parameters import ConfigurationError

@@ -6,9 +6,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
+from nnref.lockstep.topics import JOINT_COMMAND, JOINT_STATES
 from nnref.nodes.interface.messages import joint_command_msg, StepClock
 from nnref.nodes.interface.qos import STEP_QOS
-from nnref.nodes.interface.topics import JOINT_COMMAND, JOINT_STATES
 from nnref.nodes.plant_node import PlantNode
 
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from nnref.nodes.runtime.join import StepJoin
+from nnref.lockstep.join import StepJoin
 
 
 class Node:

@@ -5,7 +5,7 @@ import signal as signals
 import subprocess
 import time
 
-from nnref.nodes.graph.spec import graph
+from nnref.lockstep.spec import graph
 
 CONFIG = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..', 'config'))
 

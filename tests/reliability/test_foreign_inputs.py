@@ -35,14 +35,14 @@ class _Foreign:
         from sensor_msgs.msg import JointState
         from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-        from nnref.nodes.interface.qos import STEP_QOS
-        from nnref.nodes.interface.topics import (
+        from nnref.lockstep.topics import (
             CLOCK,
             JOINT_COMMAND,
             JOINT_STATES,
             REFERENCE_TRAJECTORY,
             WRENCH,
         )
+        from nnref.nodes.interface.qos import STEP_QOS
 
         self.core = core
         self.node = Node('foreign', context=context)

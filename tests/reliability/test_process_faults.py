@@ -96,13 +96,13 @@ class _Hostile:
         from sensor_msgs.msg import JointState
         from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-        from nnref.nodes.interface.qos import STEP_QOS
-        from nnref.nodes.interface.topics import (
+        from nnref.lockstep.topics import (
             JOINT_COMMAND,
             JOINT_STATES,
             REFERENCE_TRAJECTORY,
             WRENCH,
         )
+        from nnref.nodes.interface.qos import STEP_QOS
 
         self.node = Node('hostile', context=context)
         self.pub = self.node.create_publisher(MultiDOFJointTrajectory, REFERENCE_TRAJECTORY,

@@ -30,8 +30,8 @@ def test_a_reference_lost_at_the_handshake_is_sent_again(procs):
     from rclpy.context import Context
     from sensor_msgs.msg import JointState
 
+    from nnref.lockstep.topics import JOINT_COMMAND
     from nnref.nodes.interface.qos import STEP_QOS
-    from nnref.nodes.interface.topics import JOINT_COMMAND
 
     context = Context()
     rclpy.init(context=context, domain_id=procs.domain_id)

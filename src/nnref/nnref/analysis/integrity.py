@@ -22,7 +22,7 @@ import re
 import sys
 
 from nnref.analysis.reader import BagError, read_bag
-from nnref.nodes.interface.topics import DIAGNOSTICS, ENDPOINTS
+from nnref.lockstep.topics import DIAGNOSTICS, ENDPOINTS
 
 PLANT_TOPICS = ENDPOINTS['plant'].publishes
 """The topics only the plant publishes (its /clock, /joint_states, /ft_sensor/wrench)."""

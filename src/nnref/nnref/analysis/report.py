@@ -10,7 +10,7 @@ from nnref.analysis.metrics import compute_metrics, CONTACT_THRESHOLD_N
 from nnref.analysis.reader import BagError, read_bag
 from nnref.analysis.selection import select_used
 from nnref.analysis.signals import extract_signals
-from nnref.nodes.interface import topics
+from nnref.lockstep import topics
 
 NEEDED_TOPICS = (topics.WRENCH, topics.TARGET_WRENCH, topics.JOINT_STATES,
                  topics.DESIRED_TRAJECTORY, topics.REFERENCE_TRAJECTORY, topics.CORRECTION,

@@ -31,7 +31,7 @@ import statistics
 from nnref.analysis.kinematics import LINK_LENGTHS, tool_position
 from nnref.core.reference_guard import ReferenceGuard
 from nnref.core.signals import reference_from_trajectory
-from nnref.nodes.interface import topics
+from nnref.lockstep import topics
 
 STEP_TOPICS = (topics.JOINT_STATES, topics.WRENCH, topics.REFERENCE_TRAJECTORY,
                topics.TARGET_WRENCH, topics.DESIRED_TRAJECTORY, topics.CORRECTION)

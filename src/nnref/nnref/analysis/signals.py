@@ -10,7 +10,7 @@ import dataclasses
 import numpy as np
 
 from nnref.analysis.kinematics import LINK_LENGTHS, tool_position
-from nnref.nodes.interface import topics
+from nnref.lockstep import topics
 
 SIM_TIME_LIMIT_S = 1e5
 

@@ -16,8 +16,8 @@ import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from nnref.lockstep.topics import JOINT_NAMES, JOINT_STATES
 from nnref.nodes.interface.qos import STEP_QOS
-from nnref.nodes.interface.topics import JOINT_NAMES, JOINT_STATES
 
 
 def main(args=None):

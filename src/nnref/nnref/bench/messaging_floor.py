@@ -1,6 +1,6 @@
 """The messaging floor of the lockstep graph: the same topics, with nodes that compute nothing.
 
-The nodes of the graph's wiring (``interface.topics.ENDPOINTS``: plant, trajectory, compensator,
+The nodes of the graph's wiring (``lockstep.topics.ENDPOINTS``: plant, trajectory, compensator,
 controller), with their names, message types, QoS, subscriptions and sim-time (/clock)
 subscriptions, exchange the messages of one lockstep step in the same order, but every callback
 only counts and re-publishes a message built once. What a
@@ -18,6 +18,18 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from nnref.core.signals import ReferencePoint
+from nnref.lockstep.topics import (
+    CLOCK,
+    CORRECTION,
+    DESIRED_TRAJECTORY,
+    ENDPOINTS,
+    JOINT_COMMAND,
+    JOINT_STATES,
+    REFERENCE_TRAJECTORY,
+    STEP_CLOCK,
+    TARGET_WRENCH,
+    WRENCH,
+)
 from nnref.nodes.interface.messages import (
     clock_msg,
     correction_msg,
@@ -30,18 +42,6 @@ from nnref.nodes.interface.messages import (
     wrench_msg,
 )
 from nnref.nodes.interface.qos import STEP_QOS
-from nnref.nodes.interface.topics import (
-    CLOCK,
-    CORRECTION,
-    DESIRED_TRAJECTORY,
-    ENDPOINTS,
-    JOINT_COMMAND,
-    JOINT_STATES,
-    REFERENCE_TRAJECTORY,
-    STEP_CLOCK,
-    TARGET_WRENCH,
-    WRENCH,
-)
 from nnref.nodes.runtime.main import frozen_heap
 
 PERIOD = 0.005

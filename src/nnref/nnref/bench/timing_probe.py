@@ -20,8 +20,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
+from nnref.lockstep.topics import JOINT_STATES
 from nnref.nodes.interface.qos import STEP_QOS
-from nnref.nodes.interface.topics import JOINT_STATES
 
 
 class TimingProbe(Node):

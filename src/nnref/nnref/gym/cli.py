@@ -170,7 +170,7 @@ def bag_series(path):
     """Return {series: array} of a lockstep bag: force x, tau, phi, reference, q (per step)."""
     from nnref.analysis.reader import read_bag
     from nnref.core.signals import reference_from_trajectory, reference_tuple
-    from nnref.nodes.interface import topics
+    from nnref.lockstep import topics
 
     messages = read_bag(path).messages
     return {

@@ -86,7 +86,7 @@ def suite_distributions():
     """Return the ``sample`` factors of the standard suite's random condition."""
     import yaml
 
-    from nnref.nodes.graph.spec import config_dir
+    from nnref.lockstep.spec import config_dir
 
     path = f'{config_dir()}/studies/{SUITE_SPEC}'
     with open(path, encoding='utf-8') as f:

@@ -15,15 +15,7 @@ from rosgraph_msgs.msg import Clock
 
 from nnref.core.compensator import CompensatorConfig, ReferenceCompensator
 from nnref.core.schema import check, param, section
-from nnref.nodes.interface.messages import (
-    BASE_FRAME,
-    correction_msg,
-    measurement_from_msgs,
-    reference_from_msg,
-    trajectory_msg,
-)
-from nnref.nodes.interface.qos import STEP_QOS
-from nnref.nodes.interface.topics import (
+from nnref.lockstep.topics import (
     CLOCK,
     CORRECTION,
     DESIRED_TRAJECTORY,
@@ -32,6 +24,14 @@ from nnref.nodes.interface.topics import (
     TARGET_WRENCH,
     WRENCH,
 )
+from nnref.nodes.interface.messages import (
+    BASE_FRAME,
+    correction_msg,
+    measurement_from_msgs,
+    reference_from_msg,
+    trajectory_msg,
+)
+from nnref.nodes.interface.qos import STEP_QOS
 from nnref.nodes.runtime.main import run_node
 from nnref.nodes.runtime.node import (
     ERROR,

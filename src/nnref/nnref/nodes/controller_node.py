@@ -13,16 +13,16 @@ from nnref.core.reference_guard import REJECTION_REASONS
 from nnref.core.schema import check, param, section
 from nnref.core.supervisor import ControllerSupervisor
 from nnref.core.timing import period_param, ReferenceTiming
-from nnref.nodes.interface.messages import (
-    joint_command_msg,
-    reference_from_msg,
-)
-from nnref.nodes.interface.topics import (
+from nnref.lockstep.topics import (
     JOINT_COMMAND,
     JOINT_STATES,
     REFERENCE_TRAJECTORY,
     TARGET_WRENCH,
     WRENCH,
+)
+from nnref.nodes.interface.messages import (
+    joint_command_msg,
+    reference_from_msg,
 )
 from nnref.nodes.runtime.main import run_node
 from nnref.nodes.runtime.node import (

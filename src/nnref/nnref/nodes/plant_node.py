@@ -7,8 +7,8 @@ from rclpy.task import Future
 from nnref.core.plant import Plant, PlantConfig
 from nnref.core.schema import check, param, section
 from nnref.core.timing import PeriodErrors
+from nnref.lockstep.topics import CLOCK, JOINT_COMMAND, JOINT_STATES, WRENCH
 from nnref.nodes.interface.messages import clock_msg, joint_state_msg, wrench_msg
-from nnref.nodes.interface.topics import CLOCK, JOINT_COMMAND, JOINT_STATES, WRENCH
 from nnref.nodes.runtime.main import run_node
 from nnref.nodes.runtime.node import NnrefNode, timing_param, WARN
 from nnref.nodes.runtime.parameters import ConfigurationError

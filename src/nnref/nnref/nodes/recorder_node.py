@@ -36,8 +36,8 @@ from nnref.bag import definitions
 from nnref.bag.qos import to_yaml
 from nnref.bag.writer import BagWriteError, BagWriter, COMPRESSION, stamp_ns, valid_time_ns
 from nnref.core.schema import check, flat_values, param
+from nnref.lockstep.topics import DEFAULT_RECORDED_TOPICS, INTERFACE_TYPES, STEP_CLOCK
 from nnref.nodes.interface.qos import describe_qos, reliable
-from nnref.nodes.interface.topics import DEFAULT_RECORDED_TOPICS, INTERFACE_TYPES, STEP_CLOCK
 from nnref.nodes.runtime.main import run_node
 from nnref.nodes.runtime.node import ConfiguredNode
 from nnref.nodes.runtime.parameters import ConfigurationError

@@ -5,8 +5,8 @@ from dataclasses import dataclass
 from nnref.core.schema import check
 from nnref.core.timing import period_param
 from nnref.core.trajectory import TaskConfig, TaskTrajectory
+from nnref.lockstep.topics import DESIRED_TRAJECTORY, JOINT_STATES, TARGET_WRENCH
 from nnref.nodes.interface.messages import target_wrench_msg, trajectory_msg
-from nnref.nodes.interface.topics import DESIRED_TRAJECTORY, JOINT_STATES, TARGET_WRENCH
 from nnref.nodes.runtime.main import run_node
 from nnref.nodes.runtime.node import NnrefNode, timing_param
 

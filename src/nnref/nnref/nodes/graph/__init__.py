@@ -1,5 +1,5 @@
-"""Running the graph.
+"""Running the graph with ROS.
 
-``spec`` (ROS-free): nodes, parameter files, remaps and start counts per scenario;
 ``in_process``: the whole graph on one executor; ``config_files``: the generated config/*.yaml.
+Which nodes run, with which arguments, is ``nnref.lockstep.spec`` (ROS-free).
 """

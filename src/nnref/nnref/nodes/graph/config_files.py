@@ -18,7 +18,7 @@ import os
 import sys
 
 from nnref.core import schema
-from nnref.nodes.graph.spec import node_class, NODE_CLASSES
+from nnref.lockstep.spec import node_class, NODE_CLASSES
 
 HEADERS = {
     'plant': 'Plant: the simulated two-link arm, its joint friction, the wall, the F/T sensor.',

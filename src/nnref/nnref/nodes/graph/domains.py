@@ -23,7 +23,7 @@ import os
 import sys
 import time
 
-from nnref.nodes.graph.spec import NODE_CLASSES
+from nnref.lockstep.spec import NODE_CLASSES
 
 DISCOVERY_S = 4.0
 """Wall seconds the graph is watched before a domain counts as free or a name as absent. A

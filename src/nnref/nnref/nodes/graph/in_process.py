@@ -26,10 +26,10 @@ from nnref.core.model import TwoLinkArm
 from nnref.core.scenarios import SCENARIO_NAMES
 from nnref.core.signals import reference_tuple
 from nnref.core.simulation import SERIES, SimulationResult
-from nnref.nodes.graph.spec import graph, node_class, SpecError
+from nnref.lockstep.spec import graph, node_class, SpecError
 from nnref.nodes.interface.messages import MESSAGE_TYPES, reference_from_msg, StepClock
 from nnref.nodes.interface.qos import STEP_QOS
-from nnref.nodes.interface.topics import (
+from nnref.lockstep.topics import (
     CORRECTION,
     DESIRED_TRAJECTORY,
     JOINT_COMMAND,
@@ -38,6 +38,8 @@ from nnref.nodes.interface.topics import (
     TARGET_WRENCH,
     WRENCH,
 )
+from nnref.nodes.interface.messages import MESSAGE_TYPES, reference_from_msg, StepClock
+from nnref.nodes.interface.qos import STEP_QOS
 from nnref.nodes.runtime.main import frozen_heap, ros_error_line
 from nnref.nodes.runtime.param_files import check_params_files, declared_names
 from nnref.nodes.runtime.parameters import ConfigurationError

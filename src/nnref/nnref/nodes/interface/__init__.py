@@ -1,5 +1,5 @@
-"""The graph's public interface: topics and wiring, messages, QoS.
+"""The graph's public interface on the ROS side: messages and QoS.
 
-``topics`` (ROS-free): names, types, who publishes and subscribes what; ``messages``: the
-message classes and every conversion; ``qos``: the profiles.
+``messages``: the message classes and every conversion; ``qos``: the profiles. The topic
+names, types and wiring are ``nnref.lockstep.topics`` (ROS-free).
 """

@@ -21,7 +21,7 @@ from nnref.core.signals import Measurement
 
 # ROS-free, shared with the analysis of bags; re-exported under the node-side name.
 from nnref.core.signals import reference_from_trajectory as reference_from_msg  # noqa: F401
-from nnref.nodes.interface.topics import (
+from nnref.lockstep.topics import (
     CLOCK,
     CORRECTION,
     DESIRED_TRAJECTORY,

@@ -1,5 +1,6 @@
 """What every node runs on.
 
 ``parameters``: ROS parameters from the configuration dataclasses; ``node``: the node base
-classes; ``join``: the lockstep step join; ``main``: the Jazzy main() of every executable.
+classes; ``main``: the Jazzy main() of every executable. The step protocol the nodes follow is
+``nnref.lockstep`` (ROS-free).
 """

@@ -2,7 +2,7 @@
 
 ``ConfiguredNode`` (every node, the recorder included): its configuration is declared once, as
 dataclasses (``nnref.core.schema``), and becomes its ROS parameters. ``NnrefNode`` (the graph's
-nodes) adds the step topics of ``interface.topics.ENDPOINTS``, the step clock, the lockstep
+nodes) adds the step topics of ``lockstep.topics.ENDPOINTS``, the step clock, the lockstep
 join and /diagnostics.
 """
 
@@ -15,14 +15,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from nnref.core.schema import param
-from nnref.nodes.interface.messages import (
-    force_from_msg,
-    joint_sample_from_msg,
-    MESSAGE_TYPES,
-    StepClock,
-)
-from nnref.nodes.interface.qos import STEP_QOS
-from nnref.nodes.interface.topics import (
+from nnref.lockstep.join import StepJoin
+from nnref.lockstep.topics import (
     CLOCK,
     DESIRED_TRAJECTORY,
     DIAGNOSTICS,
@@ -33,7 +27,13 @@ from nnref.nodes.interface.topics import (
     TARGET_WRENCH,
     WRENCH,
 )
-from nnref.nodes.runtime.join import StepJoin
+from nnref.nodes.interface.messages import (
+    force_from_msg,
+    joint_sample_from_msg,
+    MESSAGE_TYPES,
+    StepClock,
+)
+from nnref.nodes.interface.qos import STEP_QOS
 from nnref.nodes.runtime.parameters import declare_config, reject_unknown
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR

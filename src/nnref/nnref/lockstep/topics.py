@@ -3,7 +3,7 @@
 ROS-free (the bag writer and the analysis read it without rclpy). ``ENDPOINTS`` is the graph's
 wiring, written once: the nodes create their publishers and subscriptions from it
 (``nnref.nodes.runtime.node``), the launcher derives subscriber counts and remaps from it
-(``nnref.nodes.graph.spec``) and the messaging floor of the benchmark exchanges exactly these
+(``nnref.lockstep.spec``) and the messaging floor of the benchmark exchanges exactly these
 topics (``nnref.bench.messaging_floor``).
 """
 

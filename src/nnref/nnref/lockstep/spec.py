@@ -5,7 +5,7 @@ with its ``--ros-args`` (parameter files, remaps, parameters). The in-process ru
 (``in_process.run_graph``) hands those very arguments to rclpy; the scripts get them from the
 command line of this module (``nnref_start_graph`` in scripts/lib/graph.sh). Everything else
 is derived here from the scenario presets (``core.scenarios``) and the wiring
-(``interface.topics.ENDPOINTS``):
+(``lockstep.topics.ENDPOINTS``):
 
 - scenario -> files: ``config/<node>.yaml``, then the cell's overlay
   (``config/scenarios/<cell>.yaml``), then ``compensated.yaml`` for a compensated scenario;
@@ -14,7 +14,7 @@ is derived here from the scenario presets (``core.scenarios``) and the wiring
   (nodes started elsewhere included), the recorder and any extra ones (a probe);
 - the recorder's ``wait_for_topics``: the recorded topics the graph publishes.
 
-Command line (for scripts): ``python -m nnref.nodes.graph.spec scenarios
+Command line (for scripts): ``python -m nnref.lockstep.spec scenarios
 [--cells|--demo|--paper|--harsh]`` prints scenario names; ``... launch --scenario NAME [options]``
 prints, per node to start, its name and its arguments, each ended by a NUL byte, a node
 ended by an empty field; ``... steps --scenario NAME [the same options]`` prints the recorded
@@ -28,7 +28,7 @@ import os
 import sys
 
 from nnref.core.scenarios import CELLS, SCENARIO_NAMES
-from nnref.nodes.interface.topics import (
+from nnref.lockstep.topics import (
     CLOCK,
     DEFAULT_RECORDED_TOPICS,
     DESIRED_TRAJECTORY,
@@ -82,7 +82,7 @@ def config_dir():
     except (ImportError, LookupError, OSError, ValueError):
         pass
     here = os.path.dirname(os.path.abspath(__file__))
-    return os.path.normpath(os.path.join(here, '..', '..', '..', '..', '..', 'config'))
+    return os.path.normpath(os.path.join(here, '..', '..', '..', '..', 'config'))
 
 
 def check_scenario(name):
@@ -234,7 +234,7 @@ def _files(name, scenario, files, directory):
 
 def main(argv=None):
     """Command line (see the module docstring); exit 2 with one line on a bad argument."""
-    parser = argparse.ArgumentParser(prog='python -m nnref.nodes.graph.spec')
+    parser = argparse.ArgumentParser(prog='python -m nnref.lockstep.spec')
     sub = parser.add_subparsers(dest='command', required=True)
     names = sub.add_parser('scenarios', help='print the scenario names, one per line')
     names.add_argument('--cells', action='store_true', help='only those without compensator')
