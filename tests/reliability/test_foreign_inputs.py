@@ -206,7 +206,7 @@ def test_foreign_sensor_reference_and_clock_messages_are_rejected(procs):
             assert time.monotonic() < deadline, procs.log('controller')
             executor.spin_once(timeout_sec=0.05)
         procs.start('plant', node_args('plant', 'compensated', '-p', f'duration:={DURATION}',
-                                       '-p', 'lockstep.wait_for_subscribers:=4'))
+                                       subscribers=('foreign',)))
         while procs.procs['plant'].poll() is None:
             executor.spin_once(timeout_sec=0.01)
             for key in cell:
@@ -230,7 +230,7 @@ def test_foreign_sensor_reference_and_clock_messages_are_rejected(procs):
     tau = np.array([foreign.tau[k] for k in range(N)])
     difference = float(np.max(np.abs(tau - core.tau[:N])))
     plant = foreign.counters('plant')
-    assert 'steps_resent' not in plant, plant
+    assert int(plant['steps_resent']) == 0, plant  # every counter is published from 0
     controller = foreign.counters('controller')
     compensator = foreign.counters('compensator')
     trajectory = foreign.counters('trajectory')

@@ -1,7 +1,8 @@
-"""The public topic interface of the graph: names, message types, who publishes what.
+"""The public topic interface of the graph: names, message types, its nodes, who publishes what.
 
-ROS-free (the bag writer and the analysis read it without rclpy). ``ENDPOINTS`` is the graph's
-wiring, written once: the nodes create their publishers and subscriptions from it
+ROS-free, and free of any import but the standard library (the bag writer and the analysis
+read it without rclpy, setup.py reads ``NODE_NAMES`` without importing nnref). ``ENDPOINTS``
+is the graph's wiring, written once: the nodes create their publishers and subscriptions from it
 (``nnref.nodes.runtime.node``), the launcher derives subscriber counts and remaps from it
 (``nnref.lockstep.spec``) and the messaging floor of the benchmark exchanges exactly these
 topics (``nnref.bench.messaging_floor``).
@@ -18,6 +19,10 @@ TARGET_WRENCH = '/controller/target_wrench'
 JOINT_COMMAND = '/controller/joint_command'
 CORRECTION = '/compensator/correction'
 DIAGNOSTICS = '/diagnostics'
+
+REPLAY_DEPTH = 100
+"""Keep-last depth of every step topic (reliable, volatile): in lockstep nothing is lost; after
+an outage a publisher replays at most this many steps to a subscriber that was cut off."""
 
 JOINT_NAMES = ('joint1', 'joint2')
 """The plant's joints, in the order of /joint_states and /controller/joint_command."""
@@ -39,6 +44,18 @@ DEFAULT_RECORDED_TOPICS = tuple(topic for topic in INTERFACE_TYPES if topic != C
 """Topics recorded by default: the interface without /clock (every stamp already is sim time)."""
 
 
+PLANT, CONTROLLER, TRAJECTORY, COMPENSATOR, RECORDER = (
+    'plant', 'controller', 'trajectory', 'compensator', 'recorder')
+NODE_NAMES = (RECORDER, CONTROLLER, COMPENSATOR, TRAJECTORY, PLANT)
+"""Every node of the graph (node name = executable name = ``nnref.nodes.<name>_node``), in the
+order the scripts start them: the plant last, it waits for the others. The one list of them:
+setup.py, the graph spec, the generated config files and docker/compose.yaml derive theirs."""
+GRAPH_PROBE = 'graph_probe'
+"""The in-process graph's probe (``nnref.nodes.graph.in_process``): a /joint_states subscriber."""
+TIMING_PROBE = 'bench_timing_probe'
+"""The bench's timing probe (``nnref.bench.timing_probe``): a /joint_states subscriber."""
+
+
 @dataclass(frozen=True)
 class Endpoints:
     """The step topics of one graph node: what it subscribes to and what it publishes.
@@ -52,13 +69,13 @@ class Endpoints:
 
 
 ENDPOINTS = {
-    'plant': Endpoints(subscribes=(JOINT_COMMAND,), publishes=(CLOCK, JOINT_STATES, WRENCH)),
-    'trajectory': Endpoints(subscribes=(JOINT_STATES,),
-                            publishes=(TARGET_WRENCH, DESIRED_TRAJECTORY)),
-    'compensator': Endpoints(subscribes=(JOINT_STATES, WRENCH, DESIRED_TRAJECTORY, TARGET_WRENCH),
-                             publishes=(CORRECTION, REFERENCE_TRAJECTORY)),
-    'controller': Endpoints(subscribes=(JOINT_STATES, WRENCH, REFERENCE_TRAJECTORY, TARGET_WRENCH),
-                            publishes=(JOINT_COMMAND,)),
+    PLANT: Endpoints(subscribes=(JOINT_COMMAND,), publishes=(CLOCK, JOINT_STATES, WRENCH)),
+    TRAJECTORY: Endpoints(subscribes=(JOINT_STATES,),
+                          publishes=(TARGET_WRENCH, DESIRED_TRAJECTORY)),
+    COMPENSATOR: Endpoints(subscribes=(JOINT_STATES, WRENCH, DESIRED_TRAJECTORY, TARGET_WRENCH),
+                           publishes=(CORRECTION, REFERENCE_TRAJECTORY)),
+    CONTROLLER: Endpoints(subscribes=(JOINT_STATES, WRENCH, REFERENCE_TRAJECTORY, TARGET_WRENCH),
+                          publishes=(JOINT_COMMAND,)),
 }
 """The lockstep graph's nodes in the order they act within a step, with their step topics."""
 

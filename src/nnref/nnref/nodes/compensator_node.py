@@ -15,6 +15,7 @@ from rosgraph_msgs.msg import Clock
 
 from nnref.core.compensator import CompensatorConfig, ReferenceCompensator
 from nnref.core.schema import check, param, section
+from nnref.lockstep.compensator import LateSteps, PlantClock, RESYNC_STEPS, STALE_STEPS
 from nnref.lockstep.topics import (
     CLOCK,
     CORRECTION,
@@ -31,7 +32,6 @@ from nnref.nodes.interface.messages import (
     reference_from_msg,
     trajectory_msg,
 )
-from nnref.nodes.interface.qos import STEP_QOS
 from nnref.nodes.runtime.main import run_node
 from nnref.nodes.runtime.node import (
     ERROR,
@@ -87,32 +87,21 @@ class CompensatorNode(NnrefNode):
     if that is at most ``STALE_STEPS`` old. Without inputs it publishes nothing: it never
     invents a reference. The correction envelope and the divergence guard of the core
     compensator are reported in /diagnostics (counters, 'diverged' fault).
-    It never answers a step that comes too late ('late_steps_skipped'): in lockstep one the
-    plant has passed (it publishes step k + 1 only once the command of step k was computed,
-    so a later reference is never used), in real time one more than ``STALE_STEPS`` behind.
-    The plant's newest step is that of the sim clock (its own /clock subscription, best
-    effort, depth 1: the newest clock arrives at once, nothing is replayed; validated, as
-    the node does not run on ROS time) or of the newest joint state. After an outage the
-    publishers replay up to ``STEP_QOS.depth`` old steps, and a lockstep plant runs on while
-    the controller holds.
-    Inputs coming back after an outage ('inputs_lost', or lost steps: 'resyncs') and, in
-    lockstep, every late step pause learning until ``RESYNC_STEPS`` steps were answered in
-    time: eq. (25) would judge outputs the controller never used (measured across two hosts:
-    learning from the replayed data of a hold drove the corrections to the envelope, the
-    controller rejected them and the force swung between 0 and 69 N until the end of the run).
+    Steps that come too late are skipped ('late_steps_skipped') and learning pauses after an
+    outage ('resyncs'), by ``lockstep.compensator.LateSteps``; the plant's step by its sim
+    clock (its own /clock subscription, best effort, depth 1: the newest clock arrives at
+    once, nothing is replayed) is ``lockstep.compensator.PlantClock`` (validated: the node
+    does not run on ROS time).
     """
 
     NAME = 'compensator'
+    TITLE = "Reference compensator: network, the controller's published gains, training."
     CONFIG = CompensatorConfig
     OPTIONS = CompensatorOptions
     COUNTERS = ('resyncs', 'steps_without_fresh_desired', 'references', 'late_steps_skipped')
     REJECTS = {CLOCK: ('invalid', 'future'),
                DESIRED_TRAJECTORY: ('malformed', 'frame', 'non_finite', 'future'),
                TARGET_WRENCH: ('invalid', 'future')}
-
-    STALE_STEPS = 10
-    RESYNC_STEPS = 10
-    CLOCK_LEAD = 2 * STEP_QOS.depth
 
     def __init__(self, **kwargs):
         """Build the compensator from parameters; load warm-start weights if asked."""
@@ -133,47 +122,36 @@ class CompensatorNode(NnrefNode):
             except ValueError as exc:
                 raise ConfigurationError(str(exc)) from None
             self.get_logger().info(f'warm start from {options.weights.load_path}')
+        self.late = LateSteps(self.lockstep)
+        self.clock = PlantClock()
         self.join_steps(self._compute, jump=self._time_jump,
                         required=None if self.lockstep else (JOINT_STATES, WRENCH))
         self.subscribe({JOINT_STATES: self._on_joint_state, WRENCH: self.on_wrench,
                         DESIRED_TRAJECTORY: self._on_desired, TARGET_WRENCH: self._on_target})
         self._phi = self._reference = None  # the messages, built at the first step, refilled
-        self._skipped = -1  # the newest step skipped as too late
-        self._clock_step = -1  # the plant's step by its sim clock (_on_clock)
         self.create_subscription(Clock, CLOCK, self._on_clock, CLOCK_QOS)
         self.watch_sensors(options.sensor_timeout, 'inputs_lost', 'not publishing', WARN)
 
     def _on_joint_state(self, msg):
-        outage = 'inputs_lost' in self.faults
+        silent = 'inputs_lost' in self.faults
         step = self.sensor_step(msg)
         if step is None:
             return
         k, sample = step
-        if (self.sensor_gap or outage) and k > self.last_step >= 0:
-            self.compensator.pause_learning(self.RESYNC_STEPS)
+        if self.late.outage(k, self.last_step, self.sequence.gap is not None, silent):
+            self.compensator.pause_learning(RESYNC_STEPS)
             self.count('resyncs')
             self.get_logger().warning(
                 f'inputs back at step {k} after an outage (last step {self.last_step}): '
-                f'learning paused until {self.RESYNC_STEPS} steps are answered in time')
+                f'learning paused until {RESYNC_STEPS} steps are answered in time')
         self.join.offer(JOINT_STATES, k, sample)
 
     def _on_clock(self, msg):
-        """Take the plant's sim clock: its current step, if it is plausible.
-
-        Rejected ('clock_rejected_<reason>'): a time before 0 or off the nanosecond range
-        ('invalid'), and a step more than ``CLOCK_LEAD`` ahead of the newest joint state
-        ('future'): after an outage the plant can be at most the publishers' replay depth
-        (``STEP_QOS.depth``) ahead of the replayed steps, a far clock is not the plant's.
-        """
+        """Take the plant's sim clock, or reject it ('clock_rejected_<reason>', ``PlantClock``)."""
         t = msg.clock
-        if t.sec < 0 or not 0 <= t.nanosec < 1_000_000_000:
-            self.reject(CLOCK, 'invalid', None)
-            return
-        k = self.steps.index(t)
-        if k > (self.join.newest or 0) + self.CLOCK_LEAD:
-            self.reject(CLOCK, 'future', k)
-            return
-        self._clock_step = k
+        reason = self.clock.offer(t.sec, t.nanosec, lambda: self.steps.index(t), self.join.newest)
+        if reason is not None:
+            self.reject(CLOCK, reason, None if reason == 'invalid' else self.steps.index(t))
 
     def _on_desired(self, msg):
         k = self.step_of(msg.header.stamp)
@@ -187,7 +165,7 @@ class CompensatorNode(NnrefNode):
             reason = 'frame'
         elif not all(math.isfinite(v) for v in dataclasses.astuple(point)):
             reason = 'non_finite'
-        elif self.input_ahead(k):
+        elif self.sequence.ahead(k):
             reason = 'future'
         if reason is not None:
             self.reject(DESIRED_TRAJECTORY, reason, k)
@@ -199,18 +177,24 @@ class CompensatorNode(NnrefNode):
         force = msg.wrench.force.x
         if not (math.isfinite(force) and force >= 0.0):
             self.reject(TARGET_WRENCH, 'invalid', k)
-        elif self.input_ahead(k):
+        elif self.sequence.ahead(k):
             self.reject(TARGET_WRENCH, 'future', k)
         else:
             self.join.offer(TARGET_WRENCH, k, force)
 
     def _time_jump(self, k, last):
-        self._skipped = -1  # a new run: none of its steps was skipped
+        self.late.reset()  # a new run: none of its steps was skipped
+        self.clock.reset()
         self.set_fault('time_jump', f'sensor time jumped back from step {last} to {k} '
                        '(plant restarted?)', level=WARN)
 
     def _compute(self, k, values):
-        if self._skip_late(k):
+        skip = self.late.skip(k, self.join.newest, self.clock.step)
+        if skip is not None:
+            if skip == 'late':
+                self.count('late_steps_skipped')
+                if self.late.late_pauses_learning:
+                    self.compensator.pause_learning(RESYNC_STEPS)
             return
         raw, f_d = values[DESIRED_TRAJECTORY], values[TARGET_WRENCH]
         if not self.lockstep:
@@ -218,7 +202,7 @@ class CompensatorNode(NnrefNode):
             desired, target = self.join.latest(DESIRED_TRAJECTORY), self.join.latest(TARGET_WRENCH)
             if desired is None or target is None:
                 return
-            if min(desired[0], target[0]) < k - self.STALE_STEPS:
+            if min(desired[0], target[0]) < k - STALE_STEPS:
                 self.count('steps_without_fresh_desired')
                 return  # the task stopped: do not invent references from an old point
             raw, f_d = desired[1], target[1]
@@ -239,26 +223,6 @@ class CompensatorNode(NnrefNode):
         self.count('references')
         self.join.answer(k, ((self.out[CORRECTION], self._phi),
                              (self.out[REFERENCE_TRAJECTORY], self._reference)))
-
-    def _skip_late(self, k):
-        """Return True when step k comes too late to be answered (counted once per step).
-
-        Lockstep: the plant has passed step k, its command was computed without this
-        reference; learning pauses. Real time: k is more than STALE_STEPS behind the plant
-        (the controller takes the latest reference, but not one that old).
-        """
-        if k <= self._skipped:
-            return True
-        # The newest joint state shows the plant past step k only when it is two steps on:
-        # one step ahead may be a foreign sample (the first valid sample of a step wins).
-        plant = max(self.join.newest - 1, self._clock_step)
-        if k >= plant - (0 if self.lockstep else self.STALE_STEPS):
-            return False
-        self._skipped = k
-        self.count('late_steps_skipped')
-        if self.lockstep:
-            self.compensator.pause_learning(self.RESYNC_STEPS)
-        return True
 
     def core_counters(self):
         """Return the envelope's and the divergence guard's counters."""

@@ -6,13 +6,13 @@ outputs are /controller/joint_command and /diagnostics. It has no hook for compe
 """
 
 from dataclasses import dataclass
-import time
 
 from nnref.core.controller import ControllerConfig, ImpedanceController
 from nnref.core.reference_guard import REJECTION_REASONS
 from nnref.core.schema import check, param, section
 from nnref.core.supervisor import ControllerSupervisor
 from nnref.core.timing import period_param, ReferenceTiming
+from nnref.lockstep.controller import ReferenceWait, SENSORS
 from nnref.lockstep.topics import (
     JOINT_COMMAND,
     JOINT_STATES,
@@ -33,8 +33,7 @@ from nnref.nodes.runtime.node import (
     WARN,
 )
 
-WAIT_CREDIT = 0.02  # s of waiting one lockstep timeout check may count (its period: 2 ms)
-SENSORS = (JOINT_STATES, WRENCH)  # the inputs a step cannot be computed without
+TIMEOUT_CHECK = 0.002  # s between the checks of the lockstep reference wait
 
 
 @dataclass(frozen=True)
@@ -73,20 +72,18 @@ class ControllerNode(NnrefNode):
 
     Every reference is validated on arrival by the ``ControllerSupervisor`` (frame, finite,
     workspace, limits, rate, stamp); rejections are counted by reason in /diagnostics.
-    Lockstep: waits until the joint state, the wrench, the reference and the target wrench
-    stamped t_k have all arrived. If the reference or target of step k is missing for
-    ``lockstep.reference_timeout`` wall seconds of waiting (``lockstep.lost_reference_timeout``
-    once the reference is lost), the last valid one is held; a stall of the process or the
-    machine is not waiting (sim time stood still too: each 2 ms check counts at most
-    ``WAIT_CREDIT``), so a frozen virtual machine does not make a lockstep run deviate. After
+    When a step is computed, and when it is computed without its reference (the last valid
+    one held), is ``lockstep.controller.ReferenceWait``: in lockstep once the four inputs
+    stamped t_k are in, or after ``lockstep.reference_timeout`` s of waiting; in real time on
+    every joint state with the latest valid reference and target. After
     ``safety.reference.max_missed_steps`` misses 'reference_lost' latches.
-    Realtime: computes on every joint state with the latest valid reference and target.
     A protective stop latches when |F_e| exceeds ``safety.stop.force_limit``.
     Both: the latency and age of the references it uses (``ReferenceTiming``, on its own
     steady clock) go to /diagnostics as reference_latency_* and reference_age_* [ms].
     """
 
     NAME = 'controller'
+    TITLE = 'Sealed impedance controller: eq. (10) gains, nominal model, safety limits.'
     CONFIG = ControllerConfig
     OPTIONS = ControllerOptions
     COUNTERS = ('commands',)
@@ -100,33 +97,29 @@ class ControllerNode(NnrefNode):
         self.controller = ImpedanceController(self.config)
         self.supervisor = ControllerSupervisor(self.config, self.controller,
                                                latest=not self.lockstep)
-        self._timeout = options.lockstep.reference_timeout
-        self._lost_timeout = options.lockstep.lost_reference_timeout
+        lockstep = options.lockstep
+        self.wait = ReferenceWait(self.lockstep, lockstep.reference_timeout,
+                                  lockstep.lost_reference_timeout)
         self.watch_sensors(options.sensor_timeout, 'sensors_lost', 'not commanding', ERROR)
-        # Lockstep: compute once all four inputs of a step are in (or, after the timeout, with
-        # the sensor data alone: the last valid reference and target are held). Realtime:
-        # once the sensor data of a step is in, with the latest reference and target.
-        self.join_steps(self._compute, jump=self._restart,
-                        required=None if self.lockstep else SENSORS)
+        self.join_steps(self._compute, jump=self._restart, required=self.wait.required)
         self.subscribe({JOINT_STATES: self._on_joint_state, WRENCH: self.on_wrench,
                         REFERENCE_TRAJECTORY: self._on_reference,
                         TARGET_WRENCH: self._on_target})
         self._command = None  # the message, built at the first step, then refilled
-        self._waiting = None  # lockstep: (step, waited [s], last check [s]) for its reference
-        self._timed_out = False
+        self._timed_out = False  # _compute runs after the wait for the reference (_check_wait)
         self._logged_reasons = set()
         if self.lockstep:
-            self.wall_timer(0.002, self._check_timeout)
+            self.wall_timer(TIMEOUT_CHECK, self._check_wait)
 
     def _on_joint_state(self, msg):
         step = self.sensor_step(msg)
         if step is None:
             return
         k, sample = step
-        self._timing.sensors(k, time.monotonic())
+        now = self.wall_now()
+        self._timing.sensors(k, now)
         self.join.offer(JOINT_STATES, k, sample)
-        if self.lockstep and self._waiting is None and k > self.last_step:
-            self._waiting = (k, 0.0, self.wall_now())  # for the rest of step k
+        self.wait.sensors(k, now, self.last_step)
 
     def _on_reference(self, msg):
         k = self.step_of(msg.header.stamp)
@@ -149,7 +142,7 @@ class ControllerNode(NnrefNode):
                 self.get_logger().warning(f'reference stamped step {k} rejected ({reason}); '
                                           'further rejections are counted in /diagnostics')
             return
-        self._timing.reference(k, time.monotonic())
+        self._timing.reference(k, self.wall_now())
         self.join.offer(REFERENCE_TRAJECTORY, k, point)
 
     def _on_target(self, msg):
@@ -158,42 +151,37 @@ class ControllerNode(NnrefNode):
         if not self.supervisor.valid_target(force):
             self.supervisor.counters['targets_rejected'] += 1
             return
-        if self.input_ahead(k):
+        if self.sequence.ahead(k):
             self.reject(TARGET_WRENCH, 'future', k)
             return
         self.join.offer(TARGET_WRENCH, k, force)
 
     def _compute(self, k, values):
+        sup = self.supervisor
+        js = values[JOINT_STATES]
+        if not self.wait.compute(self._timed_out, sup.ready(),
+                                 self.publisher_counts.get(REFERENCE_TRAJECTORY, 0) > 1,
+                                 lambda: sup.reference_usable(k, js.q)):
+            return
         if self.lockstep:
             target = values[TARGET_WRENCH]
-            if self._timed_out and not self.supervisor.ready():
-                return  # nothing valid to hold yet: keep waiting
         else:
             latest = self.join.latest(TARGET_WRENCH)
             target = latest[1] if latest is not None else None
-        sup = self.supervisor
         held = sup.guard.held
-        js = values[JOINT_STATES]
-        if (self.lockstep and not self._timed_out
-                and self.publisher_counts.get(REFERENCE_TRAJECTORY, 0) > 1
-                and not sup.reference_usable(k, js.q)):
-            # Another publisher is on the reference topic and the reference of step k taken
-            # so far cannot be used here (a foreign one, stamped ahead): wait for the next
-            # one, up to the reference timeout, instead of holding.
-            return
         tau = sup.step(k, js.q, js.qd, values[WRENCH], target)
         if tau is None:
             return  # no valid reference or target yet: nothing to command
         self._command = joint_command_msg(self.steps.stamp(k), tau, self._command)
         self.join.answer(k, ((self.out[JOINT_COMMAND], self._command),))
-        self._waiting = None
+        self.wait.answered()
         self.count('commands')
         if sup.guard.held != held:
             self.set_fault('reference_late', f'no valid reference for step {k}: holding the '
                            'last valid one', level=WARN)
         else:
             self.clear_fault('reference_late')
-            self._timing.used(sup.guard.last_valid_step, time.monotonic())  # a fresh reference
+            self._timing.used(sup.guard.last_valid_step, self.wall_now())  # a fresh reference
         for event in sup.events:
             if event == 'lost':
                 n = sup.guard.config.max_missed_steps
@@ -214,20 +202,11 @@ class ControllerNode(NnrefNode):
         self.supervisor.guard.reset()
         self.clear_fault('reference_lost')
         self.clear_fault('reference_late')
-        self._waiting = None
+        self.wait.answered()
 
-    def _check_timeout(self):
-        if self._waiting is None:
-            return
-        k, waited, checked = self._waiting
-        if k <= self.last_step:
-            self._waiting = None
-            return
-        now = self.wall_now()
-        waited += min(now - checked, WAIT_CREDIT)
-        self._waiting = (k, waited, now)
-        timeout = self._lost_timeout if self.supervisor.guard.lost else self._timeout
-        if waited > timeout:
+    def _check_wait(self):
+        k = self.wait.due(self.wall_now(), self.last_step, self.supervisor.guard.lost)
+        if k is not None:
             self._timed_out = True
             try:
                 self.join.retry(k, required=SENSORS)

@@ -3,6 +3,7 @@
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from nnref.bag.qos import QosDescription
+from nnref.lockstep.topics import REPLAY_DEPTH
 
 
 def reliable(depth):
@@ -12,7 +13,7 @@ def reliable(depth):
                       durability=DurabilityPolicy.VOLATILE)
 
 
-STEP_QOS = reliable(100)
+STEP_QOS = reliable(REPLAY_DEPTH)
 """Every step topic (lockstep loses nothing: reliable, and deep enough for any backlog)."""
 
 

@@ -2,8 +2,9 @@
 
 ``ConfiguredNode`` (every node, the recorder included): its configuration is declared once, as
 dataclasses (``nnref.core.schema``), and becomes its ROS parameters. ``NnrefNode`` (the graph's
-nodes) adds the step topics of ``lockstep.topics.ENDPOINTS``, the step clock, the lockstep
-join and /diagnostics.
+nodes) adds the step topics of ``lockstep.topics.ENDPOINTS``, the step clock, the step join,
+the sensor sequence and /diagnostics. What a node decides about steps and time is the step
+protocol (``nnref.lockstep``, ROS-free); here it is fed with messages, timers and the ROS graph.
 """
 
 import time
@@ -16,6 +17,7 @@ from rclpy.parameter import Parameter
 
 from nnref.core.schema import param
 from nnref.lockstep.join import StepJoin
+from nnref.lockstep.sensors import SensorSequence
 from nnref.lockstep.topics import (
     CLOCK,
     DESIRED_TRAJECTORY,
@@ -27,6 +29,7 @@ from nnref.lockstep.topics import (
     TARGET_WRENCH,
     WRENCH,
 )
+from nnref.lockstep.waiting import Silence
 from nnref.nodes.interface.messages import (
     force_from_msg,
     joint_sample_from_msg,
@@ -40,9 +43,7 @@ OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.E
 TIMING_MODES = ('lockstep', 'realtime')
 HEARD_CHECK = 0.01  # s between the checks of ``when_heard``
 HEARD_PATIENCE = 5.0  # s of waiting in ``when_heard`` before the unheard topics are logged
-INPUT_LEAD = 2  # steps another input may be ahead of the newest /joint_states (input_ahead)
-CONFIRM_STEPS = 3  # consecutive steps that confirm a sequence farther ahead (sequence_problem)
-RESTART_SILENCE = 0.5  # s without an accepted /joint_states before a step 0 is a restart
+SENSOR_CHECK = 0.1  # s between the checks of the sensor watchdog (watch_sensors)
 PUBLISHER_CHECK = 1.0  # s between the checks for a second publisher (check_publishers)
 SINGLE_SOURCE = (JOINT_STATES, WRENCH, REFERENCE_TRAJECTORY, TARGET_WRENCH, DESIRED_TRAJECTORY)
 PLANT_TOPICS = {JOINT_STATES, WRENCH, CLOCK}
@@ -78,7 +79,9 @@ def sensor_timeout_param(fault):
 class ConfiguredNode(Node):
     """A Node whose parameters are the leaves of its configuration dataclasses.
 
-    A subclass names itself (``NAME``, the node and executable name) and its configuration:
+    A subclass names itself (``NAME``, the node and executable name, one of
+    ``lockstep.topics.NODE_NAMES``; ``TITLE``, what its parameter file holds) and its
+    configuration:
     ``CONFIG`` (a core configuration class, its parameters under ``PREFIX``; None when the
     node has none) and ``OPTIONS`` (the node's own options), and calls ``configure()``. Sim
     time is on by default (the plant's /clock). Keyword arguments go to rclpy's Node
@@ -86,6 +89,7 @@ class ConfiguredNode(Node):
     """
 
     NAME = None
+    TITLE = ''  # what the node's parameter file configures (its header line)
     CONFIG = None
     OPTIONS = None
     PREFIX = ''
@@ -179,12 +183,10 @@ class NnrefNode(ConfiguredNode):
         self.faults = {}
         self.join = None
         self._published_step = -1
+        self.sequence = SensorSequence()  # the plant's /joint_states steps, as accepted
+        self.silence = None  # the sensor watchdog (watch_sensors)
         self._sensor_fault = None  # (fault, consequence, level) of watch_sensors
-        self._sensor_step_seen = None  # the step of the last /joint_states (note_sensor_step)
-        self._sensor_wall = 0.0  # steady time [s] of the last accepted /joint_states
-        self._candidate = None  # (step, count) of a sequence far ahead (sequence_problem)
         self.publisher_counts = {}  # topic -> publishers of an input (check_publishers)
-        self.sensor_gap = False  # the last /joint_states came after lost steps
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self.out = {topic: self.create_publisher(MESSAGE_TYPES[topic], topic, STEP_QOS)
                     for topic in self.endpoints.publishes}
@@ -269,14 +271,14 @@ class NnrefNode(ConfiguredNode):
         self._published_step = k
 
     def watch_sensors(self, timeout, fault, consequence, level):
-        """Latch ``fault`` when no /joint_states arrived for ``timeout`` wall seconds.
+        """Latch ``fault`` when no /joint_states was accepted for ``timeout`` s of waiting.
 
-        ``sensor_step`` sees every joint state; the check runs on a 0.1 s wall timer.
+        A report only (``lockstep.waiting.Silence``: a stall of this process is no waiting);
+        ``sensor_step`` clears it at the next accepted joint state.
         """
-        self._sensor_timeout = timeout
+        self.silence = Silence(timeout, 2 * SENSOR_CHECK)
         self._sensor_fault = (fault, consequence, level)
-        self._last_sensor_wall = None
-        self.wall_timer(0.1, self._check_sensors)
+        self.wall_timer(SENSOR_CHECK, self._check_sensors)
 
     def sensor_step(self, msg):
         """Return (k, JointSample) of a /joint_states message, or None when it is rejected.
@@ -284,74 +286,27 @@ class NnrefNode(ConfiguredNode):
         Rejected before it can replace anything, counted as 'joint_states_rejected_<reason>'
         (``reject``): a sample that is not the plant's (``messages.joint_sample_from_msg``:
         'names', 'malformed', 'non_finite', 'bounds') or that does not fit the plant's own
-        sequence of steps (``sequence_problem``: 'backward', 'future'). Off-grid stamps and
-        step gaps are reported; the sensor watchdog (``watch_sensors``) sees every accepted
-        message and clears its fault.
+        sequence of steps (``lockstep.sensors.SensorSequence``: 'backward', 'future'). Off-grid
+        stamps and step gaps are reported; the sensor watchdog (``watch_sensors``) hears every
+        accepted sample and its fault clears.
         """
         k = self.step_of(msg.header.stamp)
         sample, reason = joint_sample_from_msg(msg)
+        now = self.wall_now()
         if reason is None:
-            reason = self.sequence_problem(k)
+            reason = self.sequence.problem(k, now, lambda: self.count_publishers(JOINT_STATES))
         if reason is not None:
             self.reject(JOINT_STATES, reason, k)
             return None
-        now = time.monotonic()
-        self._sensor_wall = now
-        watched = self._sensor_fault is not None
-        if watched:
-            self._last_sensor_wall = now
-        self.note_sensor_step(k)
-        if watched:
+        gap = self.sequence.accept(k, now)
+        if gap is not None:
+            self.count('step_gaps')
+            self.set_fault('step_gap', f'/joint_states jumped from step {gap[0]} to {k}: '
+                           "a different 'period' in the plant, or lost steps", level=WARN)
+        if self.silence is not None:
+            self.silence.heard(now)
             self.clear_fault(self._sensor_fault[0])
         return k, sample
-
-    def sequence_problem(self, k):
-        """Return why a /joint_states step k does not continue the plant's sequence, or None.
-
-        Decided from the accepted sequence alone (a foreign stamp never moves it): the first
-        step heard opens it; the same step again (a re-published step) and the next one
-        continue it. Going back is a restarted plant only
-        at step 0 (a plant always starts there) after ``RESTART_SILENCE`` s without an
-        accepted sample (a process restart takes longer); any other backward step is
-        'backward'. A step farther ahead is the plant's (steps lost in an outage, a plant with
-        another period: reported by ``note_sensor_step``) while /joint_states has a single
-        publisher; with more than one it is 'future' until ``CONFIRM_STEPS`` consecutive
-        steps of that new sequence arrived, so a single foreign stamp ahead never moves it.
-        (A lockstep plant with another period waits for the command of each step: with a
-        confirmation rule alone it would never advance.)
-        """
-        seen = self._sensor_step_seen
-        if seen is None or seen <= k <= seen + 1:
-            self._candidate = None
-            return None
-        if k < seen:
-            if k == 0 and time.monotonic() - self._sensor_wall >= RESTART_SILENCE:
-                self._candidate = None
-                return None
-            return 'backward'
-        if self.count_publishers(JOINT_STATES) <= 1:
-            self._candidate = None
-            return None
-        candidate = self._candidate
-        if candidate is not None and k in (candidate[0], candidate[0] + 1):
-            n = candidate[1] + (k != candidate[0])
-        else:
-            n = 1
-        if n >= CONFIRM_STEPS:
-            self._candidate = None
-            return None
-        self._candidate = (k, n)
-        return 'future'
-
-    def input_ahead(self, k):
-        """Return True if a non-lead input stamped step k is ahead of what the plant can be at.
-
-        Every input of step k is the plant's sample of step k or an answer to it, so none can
-        be more than ``INPUT_LEAD`` steps ahead of the newest accepted /joint_states step
-        (one: the topics' delivery order; one more in real time). Only a foreign one is.
-        """
-        seen = self._sensor_step_seen
-        return seen is not None and k > seen + INPUT_LEAD
 
     def on_wrench(self, msg):
         """Offer a /ft_sensor/wrench sample to the join: its (F_x, F_y), or reject it.
@@ -361,7 +316,7 @@ class NnrefNode(ConfiguredNode):
         """
         k = self.step_of(msg.header.stamp)
         force, reason = force_from_msg(msg)
-        if reason is None and self.input_ahead(k):
+        if reason is None and self.sequence.ahead(k):
             reason = 'future'
         if reason is not None:
             self.reject(WRENCH, reason, k)
@@ -377,13 +332,11 @@ class NnrefNode(ConfiguredNode):
                                       'further rejections are counted in /diagnostics')
 
     def _check_sensors(self):
-        last = self._last_sensor_wall
-        if last is not None and time.monotonic() - last > self._sensor_timeout:
+        if self.silence.check(self.wall_now()):
             fault, consequence, level = self._sensor_fault
             self.count('sensor_timeouts')
-            self.set_fault(fault, f'no /joint_states for {self._sensor_timeout} s '
+            self.set_fault(fault, f'no /joint_states for {self.silence.timeout} s '
                            f'(last step {self.last_step}): {consequence}', level=level)
-            self._last_sensor_wall = None
 
     def step_of(self, stamp):
         """Return the step index of a stamp; report a stamp off this node's step grid."""
@@ -394,20 +347,6 @@ class NnrefNode(ConfiguredNode):
                            f'on the {self.steps.period} s step grid: every node needs the same '
                            "'period'", level=ERROR)
         return k
-
-    def note_sensor_step(self, k):
-        """Report a gap between consecutive /joint_states steps (another period, lost steps).
-
-        Sets ``sensor_gap`` to whether step k is such a gap.
-        """
-        previous = self._sensor_step_seen
-        self.sensor_gap = previous is not None and k > previous + 1
-        if self.sensor_gap:
-            self.count('step_gaps')
-            self.set_fault('step_gap', f'/joint_states jumped from step {previous} to {k}: '
-                           "a different 'period' in the plant, or lost steps", level=WARN)
-        if previous is None or k != previous:
-            self._sensor_step_seen = k
 
     def check_publishers(self):
         """Report a second publisher on an input that has one source ('second_publisher').

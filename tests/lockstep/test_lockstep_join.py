@@ -1,4 +1,4 @@
-"""The step join: per-step buffer, repeated steps answered, time jumps, pruning (ROS-free)."""
+"""The step join: per-step buffer, repeated steps answered, time jumps, pruning (no rclpy)."""
 
 import pytest
 
