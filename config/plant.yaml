@@ -52,10 +52,19 @@ plant:
     # sim time to run, then stop; 0 = run until stopped [s]
     duration: 5.0
     lockstep:
-      # wall time before a step is re-published when no command arrives (real time: the handshake step 0) [s]
+      # waiting for a command before a step is published again (when every subscriber has it, or one joined since; real time: the handshake step 0) [s]
       resend_timeout: 5.0
-      # matched /joint_states subscriptions to wait for before the first step
-      wait_for_subscribers: 1
+      # the nodes whose /joint_states subscriptions must be matched before the first step (by node name)
+      subscribers: []
+    drive:
+      # consecutive real-time cycles without a fresh command before the drive stops on its own (Franka: 20)
+      missed_commands: 20
+      # joint damping of the drive stop [N m s/rad]
+      brake_damping: 20.0
+      # largest braking torque per joint [N m]
+      brake_torque: 50.0
+      # joint speed below which the brakes engage [rad/s]
+      standstill_speed: 0.01
     # wall time to wait once the subscribers are there, before the first step, so that every other endpoint is matched too [s]
     start_delay: 0.0
     # log the sim time reached every this many sim seconds; 0 = never [s]

@@ -174,6 +174,7 @@ stop_graph lockstep-recorded "$OUT/lockstep.mcap" \
 python -m nnref.bench.process_bench span "$OUT/logs/lockstep-recorded/plant.log" \
   --output "$OUT/multiproc_recorded.json" >/dev/null
 
+nnref_fifo_graph
 FIFO_NODES=("${NNREF_FIFO_GRAPH[@]}" probe:50)
 FIFO_PRIO=0
 if [[ "$RT_SCHED" == fifo ]]; then
@@ -196,7 +197,7 @@ nnref_spawn probe "$OUT/logs/realtime/probe.log" python -m nnref.bench.timing_pr
 # The timing probe is a fifth /joint_states subscriber.
 STEAL0="$(python -m nnref.bench.machine steal)"
 nnref_start_graph "$OUT/logs/realtime" --scenario compensated --timing realtime \
-  --record "$OUT/realtime.mcap" --overwrite --extra-subscribers 1 -- -p "duration:=$RT_DURATION"
+  --record "$OUT/realtime.mcap" --overwrite --probe -- -p "duration:=$RT_DURATION"
 SCHED_LABEL=SCHED_OTHER
 if [[ "$RT_SCHED" == fifo ]]; then
   nnref_realtime_fifo "$OUT/logs/realtime/plant.log" "${FIFO_NODES[@]}" \

@@ -2,11 +2,11 @@
 # Start only the neural reference compensator, in front of a running cell (scripts/cell.sh):
 # it reads /desired_trajectory and the sensors and publishes /controller/reference_trajectory.
 #
-#   scripts/compensator.sh [--mode learn|frozen|off] [--method LAW] [--policy FILE]
+#   scripts/compensator.sh [--mode MODE] [--method LAW] [--policy FILE]
 #                          [--load STATE.json] [--save STATE.json] [--realtime]
 #
-# LAW: a compensator law (network, paper, pi, policy, ... and installed plug-ins; the node
-# refuses an unknown one). --policy FILE: the learned policy FILE (scripts/train.sh) as the law
+# MODE: the compensator's 'mode' parameter; LAW: a compensator law (network, paper, pi, policy,
+# ... and installed plug-ins); the node refuses an unknown one, naming the choices. --policy FILE: the learned policy FILE (scripts/train.sh) as the law
 # (method policy). Runs in the foreground until Ctrl-C or SIGTERM (then it saves the law's state
 # if --save). On ROS_DOMAIN_ID (the cell's too): refused with one line when a compensator
 # already runs there.
@@ -21,9 +21,8 @@ TIMING=lockstep
 while (($#)); do
   case "$1" in
     --mode)
-      [[ $# -ge 2 ]] || fail '--mode needs learn, frozen or off'
-      case "$2" in learn|frozen|off) args+=(-p "mode:=$2") ;; *) fail "unknown mode '$2'" ;; esac
-      shift 2 ;;
+      [[ $# -ge 2 ]] || fail '--mode needs a mode'
+      args+=(-p "mode:=$2"); shift 2 ;;
     --method)
       [[ $# -ge 2 && -n "$2" ]] || fail '--method needs a law name'
       args+=(-p "method:=$2"); shift 2 ;;

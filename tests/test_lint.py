@@ -1,6 +1,5 @@
 """Lint in the ROS ecosystem's style (ruff as ament_flake8/ament_pep257), shell and docker."""
 
-import ast
 from pathlib import Path
 import re
 import shutil
@@ -8,10 +7,12 @@ import subprocess
 import sys
 
 import pytest
+from test_workspace import setup_py_executables
 import yaml
 
+from nnref.lockstep.topics import NODE_NAMES
+
 ROOT = Path(__file__).resolve().parents[1]
-NODES = ['plant', 'controller', 'trajectory', 'compensator', 'recorder']
 SHELL_SCRIPTS = sorted(str(p.relative_to(ROOT)) for p in (ROOT / 'scripts').glob('*.sh')) + [
     '.ci/run', 'docker/entrypoint.sh']
 
@@ -77,12 +78,8 @@ def test_dockerfile_copies_existing_paths():
 def test_compose_runs_each_node_as_a_service():
     compose = yaml.safe_load((ROOT / 'docker' / 'compose.yaml').read_text())
     services = compose['services']
-    assert sorted(services) == sorted(NODES)
-    tree = ast.parse((ROOT / 'src' / 'nnref' / 'setup.py').read_text())
-    executables = next(
-        ast.literal_eval(node.value) for node in ast.walk(tree)
-        if isinstance(node, ast.Assign)
-        and any(isinstance(t, ast.Name) and t.id == 'EXECUTABLES' for t in node.targets))
+    assert sorted(services) == sorted(NODE_NAMES)
+    executables = setup_py_executables()
     for name, service in services.items():
         assert service['command'][:4] == ['ros2', 'run', 'nnref', name]
         assert name in executables
@@ -106,13 +103,18 @@ def test_compose_environment_is_the_one_the_two_host_test_proves():
     assert any(arg.startswith('wait_for_topics:=') for arg in recorder)
 
 
-def test_compose_services_are_the_graph_spec():
-    """Each service runs what the graph spec gives for the compensated, recorded graph."""
+def test_compose_is_generated_from_the_graph_spec():
+    """docker/compose.yaml is what ``nnref.lockstep.compose`` writes from the graph spec."""
+    from nnref.lockstep.compose import compose_yaml, services
     from nnref.lockstep.spec import graph
 
-    services = yaml.safe_load((ROOT / 'docker' / 'compose.yaml').read_text())['services']
+    assert (ROOT / 'docker' / 'compose.yaml').read_text() == compose_yaml(), (
+        'docker/compose.yaml is stale: run '
+        'python -m nnref.lockstep.spec compose > docker/compose.yaml')
+    # And what it writes is the spec's graph, field by field.
+    parsed = yaml.safe_load(compose_yaml())['services']
     spec = graph('compensated', record='bags/compose.mcap', overwrite=True, directory='config')
-    assert sorted(services) == sorted(run.name for run in spec.runs)
+    assert list(parsed) == [run.name for run in spec.runs] == list(services())
     for run in spec.runs:
-        assert services[run.name]['command'] == ['ros2', 'run', 'nnref', run.name,
-                                                 *run.ros_args()], run.name
+        assert parsed[run.name]['command'] == ['ros2', 'run', 'nnref', run.name,
+                                               *run.ros_args()], run.name

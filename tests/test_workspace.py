@@ -17,13 +17,19 @@ TIMEOUT = 60
 
 
 def setup_py_executables():
-    """Return the executable names declared in src/nnref/setup.py (without running it)."""
+    """Return the executable names of src/nnref/setup.py (without running it).
+
+    The graph's nodes (``NODE_NAMES``, read by setup.py from nnref/lockstep/topics.py) and
+    its other tools (``TOOLS``).
+    """
+    from nnref.lockstep.topics import NODE_NAMES
+
     tree = ast.parse((ROOT / 'src' / 'nnref' / 'setup.py').read_text())
     for node in ast.walk(tree):
         if isinstance(node, ast.Assign) and any(
-                isinstance(t, ast.Name) and t.id == 'EXECUTABLES' for t in node.targets):
-            return sorted(ast.literal_eval(node.value))
-    raise AssertionError('EXECUTABLES not found in setup.py')
+                isinstance(t, ast.Name) and t.id == 'TOOLS' for t in node.targets):
+            return sorted([*NODE_NAMES, *ast.literal_eval(node.value)])
+    raise AssertionError('TOOLS not found in setup.py')
 
 
 def run(cmd, env=None, cwd=ROOT, timeout=TIMEOUT):

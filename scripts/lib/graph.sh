@@ -48,18 +48,25 @@ nnref_set_fifo() {
   done
 }
 
-# The graph's real-time priorities: the plant (the robot) first, then the sealed controller.
-NNREF_FIFO_GRAPH=(plant:80 controller:70 compensator:60 trajectory:60)
+# nnref_fifo_graph: set NNREF_FIFO_GRAPH to the graph's real-time priorities, NAME:PRIORITY
+# (the plant, the robot, first, then the sealed controller), as the graph spec gives them.
+NNREF_FIFO_GRAPH=()
+nnref_fifo_graph() {
+  mapfile -t NNREF_FIFO_GRAPH < <(python -m nnref.lockstep.spec priorities)
+}
 
 # nnref_realtime_fifo PLANT_LOG [NAME:PRIORITY...]: wait (at most 60 s) until the real-time
 # plant logging to PLANT_LOG publishes its handshake step, then nnref_set_fifo the entries
-# (default NNREF_FIFO_GRAPH). Start-up (imports, DDS discovery) thus runs on the default policy
+# (default: nnref_fifo_graph). Start-up (imports, DDS discovery) thus runs on the default policy
 # and competes fairly with the processes that stay there (the recorder). Fails when a process
 # died, the handshake never came or chrt was refused.
 nnref_realtime_fifo() {
   local log="$1" i
   shift
-  (($#)) || set -- "${NNREF_FIFO_GRAPH[@]}"
+  if ((!$#)); then
+    nnref_fifo_graph
+    set -- "${NNREF_FIFO_GRAPH[@]}"
+  fi
   for ((i = 0; i < 1200; i++)); do
     grep -q 'handshake:' "$log" 2>/dev/null && break
     nnref_check_alive >/dev/null || return 1

@@ -1,21 +1,23 @@
 """Build script of the ament_python package nnref."""
 
 from glob import glob
+import os
+import runpy
 
 from setuptools import find_packages, setup
 
 package_name = 'nnref'
 
-EXECUTABLES = {
-    'plant': 'nnref.nodes.plant_node:main',
-    'controller': 'nnref.nodes.controller_node:main',
-    'trajectory': 'nnref.nodes.trajectory_node:main',
-    'compensator': 'nnref.nodes.compensator_node:main',
-    'recorder': 'nnref.nodes.recorder_node:main',
+# The graph's nodes are listed once, in nnref/lockstep/topics.py (standard library only: read
+# here without importing nnref); each is the executable of its module nnref.nodes.<name>_node.
+NODE_NAMES = runpy.run_path(os.path.join(os.path.dirname(os.path.abspath(__file__)), 'nnref',
+                                         'lockstep', 'topics.py'))['NODE_NAMES']
+TOOLS = {
     'graph': 'nnref.nodes.graph.in_process:main',
     'analyze': 'nnref.analysis.cli:main',
     'study': 'nnref.study.cli:main',
 }
+EXECUTABLES = {**{name: f'nnref.nodes.{name}_node:main' for name in NODE_NAMES}, **TOOLS}
 
 setup(
     name=package_name,

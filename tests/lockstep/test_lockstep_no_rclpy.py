@@ -17,7 +17,7 @@ HERE = pathlib.Path(__file__).resolve().parent
 def test_no_module_imports_ros():
     """Parse every module of nnref.lockstep and check its imports (module level and local)."""
     modules = sorted(pathlib.Path(nnref.lockstep.__file__).parent.glob('*.py'))
-    assert len(modules) >= 8
+    assert len(modules) >= 10
     for path in modules:
         for node in ast.walk(ast.parse(path.read_text())):
             names = ([a.name for a in node.names] if isinstance(node, ast.Import)

@@ -48,17 +48,19 @@ def test_without_a_compensator_the_task_feeds_the_controller():
 
 
 @pytest.mark.parametrize('kwargs, subscribers', [
-    ({'scenario': 'compensated'}, 3),
-    ({'scenario': 'compensated', 'record': 'b.mcap'}, 4),
-    ({'scenario': 'uncertain', 'record': 'b.mcap'}, 3),
-    ({'scenario': 'compensated', 'record': 'b.mcap', 'extra_subscribers': 1}, 5),
+    ({'scenario': 'compensated'}, ['controller', 'compensator', 'trajectory']),
+    ({'scenario': 'compensated', 'record': 'b.mcap'},
+     ['recorder', 'controller', 'compensator', 'trajectory']),
+    ({'scenario': 'uncertain', 'record': 'b.mcap'}, ['recorder', 'controller', 'trajectory']),
+    ({'scenario': 'compensated', 'record': 'b.mcap', 'extra_subscribers': ('probe',)},
+     ['recorder', 'controller', 'compensator', 'trajectory', 'probe']),
     # scripts/cell.sh: the compensator is started elsewhere, but the plant waits for it.
     ({'scenario': 'uncertain', 'compensator': True, 'elsewhere': ('compensator',),
-      'record': 'b.mcap'}, 4),
+      'record': 'b.mcap'}, ['recorder', 'controller', 'compensator', 'trajectory']),
 ])
-def test_the_plant_waits_for_every_joint_state_subscriber(kwargs, subscribers):
+def test_the_plant_waits_for_every_joint_state_subscriber_by_name(kwargs, subscribers):
     plant = spec.graph(**kwargs).run('plant')
-    assert _parameters(plant)['lockstep.wait_for_subscribers'] == subscribers
+    assert _parameters(plant)['lockstep.subscribers'] == subscribers
     assert _parameters(plant)['start_delay'] == spec.PROCESS_START_DELAY
     assert 'start_delay' not in _parameters(spec.graph('nominal', processes=False).run('plant'))
 

@@ -8,18 +8,16 @@ import yaml
 
 from nnref.core.compensator import CompensatorConfig
 from nnref.core.scenarios import scenario
-from nnref.lockstep.spec import config_dir, node_param_files
+from nnref.lockstep.spec import config_dir, node_class, node_param_files
+from nnref.lockstep.topics import ENDPOINTS
 from nnref.nodes.compensator_node import CompensatorNode
-from nnref.nodes.controller_node import ControllerNode
 from nnref.nodes.graph.config_files import files, node_leaves
 from nnref.nodes.graph.in_process import run_graph
-from nnref.nodes.plant_node import PlantNode
 from nnref.nodes.recorder_node import RecorderNode
 from nnref.nodes.runtime.parameters import ConfigurationError
-from nnref.nodes.trajectory_node import TrajectoryNode
 
-NODES = {'plant': PlantNode, 'controller': ControllerNode, 'trajectory': TrajectoryNode,
-         'compensator': CompensatorNode}
+NODES = {name: node_class(name) for name in ENDPOINTS}
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
 
 
 def _build(ros_context, name, files=()):
@@ -165,3 +163,19 @@ def test_default_compensator_is_the_papers_network():
     """Six hidden units and momentum 0.9 (paper Sec. IV) are the defaults."""
     config = CompensatorConfig()
     assert config.network.hidden == 6 and config.network.momentum == 0.9
+
+
+def test_the_readme_example_error_is_what_the_node_prints():
+    """The README's example of a bad value is the line the node prints for it, to the letter."""
+    import re
+    import subprocess
+
+    with open(os.path.join(ROOT, 'README.md'), encoding='utf-8') as f:
+        found = re.search(r"`((\w+): error: parameter '([\w.]+)' = (\S+) is out of range [^`]*)`",
+                          f.read())
+    assert found, 'the README has no example of an out-of-range parameter'
+    line, node, name, value = found.groups()
+    done = subprocess.run(['ros2', 'run', 'nnref', node, '--ros-args', '-p', f'{name}:={value}'],
+                          stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.strip() == line

@@ -48,7 +48,7 @@ def test_realtime_start_waits_for_the_command_of_step_0(ros_context, events_exec
         assert plant.counters['missed_commands'] == 9
         # The tick timing of the 9 integrated cycles after the first, in /diagnostics.
         m = plant.measurements
-        assert plant._period_errors.count == 9
+        assert plant.period_errors.count == 9
         assert 0.0 <= m['period_error_p50_ms'] <= m['period_error_p99_ms']
         assert m['period_error_p99_ms'] <= m['period_error_max_ms'] < 1000.0
     finally:

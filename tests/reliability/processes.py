@@ -16,14 +16,15 @@ def recorder_args(output, *extra, scenario='compensated'):
     return ['ros2', 'run', 'nnref', 'recorder', *run.ros_args(), *extra]
 
 
-def node_args(name, scenario, *extra):
+def node_args(name, scenario, *extra, recorded=False, subscribers=()):
     """Return the `ros2 run nnref <name>` command line of the scripts' graph, then ``extra``.
 
-    Without a compensator the trajectory is remapped; the plant's arguments count the
-    graph's subscribers without a recorder (a test that records says so in ``extra``: later
-    arguments win).
+    Without a compensator the trajectory is remapped; the plant waits for the /joint_states
+    subscriptions of the graph's nodes, of a recorder when ``recorded`` and of the nodes
+    named in ``subscribers`` (a test's own node).
     """
-    run = graph(scenario, start=[name], directory=CONFIG).run(name)
+    run = graph(scenario, start=[name], record='bag' if recorded else None,
+                extra_subscribers=subscribers, directory=CONFIG).run(name)
     return ['ros2', 'run', 'nnref', name, *run.ros_args(), *extra]
 
 

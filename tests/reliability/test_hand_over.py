@@ -35,8 +35,7 @@ def test_a_stalled_recorder_gets_every_step_after_the_plant_ended(procs, tmp_pat
     for name in ('controller', 'trajectory', 'compensator'):
         procs.start(name, node_args(name, 'compensated', *REALTIME))
     procs.start('plant', node_args('plant', 'compensated', *REALTIME,
-                                   '-p', f'duration:={DURATION}',
-                                   '-p', 'lockstep.wait_for_subscribers:=4'))
+                                   '-p', f'duration:={DURATION}', recorded=True))
     alive = ('recorder', 'controller', 'trajectory', 'compensator')
     started = procs.wait_for('plant', f'starting: {STEPS} steps', 90, also_alive=alive)
     time.sleep(max(0.0, started + DURATION - 0.25 - time.monotonic()))

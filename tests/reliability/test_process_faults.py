@@ -33,7 +33,7 @@ def test_sigkill_compensator_then_restart(procs, tmp_path):
     procs.start('compensator', node_args('compensator', 'compensated'))
     time.sleep(1.0)  # let discovery settle before the plant starts stepping
     procs.start('plant', node_args('plant', 'compensated', '-p', 'duration:=5.0',
-                                   '-p', 'lockstep.wait_for_subscribers:=4'))
+                                   recorded=True))
     alive = ('controller', 'trajectory', 'recorder')
     procs.wait_for('plant', 'sim time 1.00 s', 60, also_alive=alive + ('compensator',))
     procs.signal('compensator', signal.SIGKILL)
@@ -59,15 +59,13 @@ def test_kill_and_restart_plant_then_controller(procs):
     fast = ['-p', 'sensor_timeout:=0.5']
     procs.start('controller', node_args('controller', 'nominal', *fast))
     procs.start('trajectory', node_args('trajectory', 'nominal'))
-    procs.start('plant', node_args('plant', 'nominal', '-p', 'duration:=30.0',
-                                   '-p', 'lockstep.wait_for_subscribers:=2'))
+    procs.start('plant', node_args('plant', 'nominal', '-p', 'duration:=30.0'))
     alive = ('controller', 'trajectory')
     procs.wait_for('plant', 'sim time 1.00 s', 60, also_alive=alive)
     procs.signal('plant', signal.SIGKILL)
     procs.wait('plant', 10)
     procs.wait_for('controller', 'sensors_lost', 10, also_alive=alive)
     procs.start('plant2', node_args('plant', 'nominal', '-p', 'duration:=3.0',
-                                    '-p', 'lockstep.wait_for_subscribers:=2',
                                     '-p', 'lockstep.resend_timeout:=0.3'))
     procs.wait_for('plant2', 'sim time 1.00 s', 60, also_alive=alive)
     log = procs.log('controller')
@@ -190,7 +188,7 @@ def test_hostile_reference_publisher(procs):
             assert time.monotonic() < deadline, procs.log('controller')
             executor.spin_once(timeout_sec=0.05)
         procs.start('plant', node_args('plant', 'nominal', '-p', 'duration:=2.0',
-                                       '-p', 'lockstep.wait_for_subscribers:=3'))
+                                       subscribers=('hostile',)))
         while procs.procs['plant'].poll() is None:
             executor.spin_once(timeout_sec=0.01)
             for key in ('controller', 'trajectory'):
@@ -245,7 +243,7 @@ def test_signal_stops_every_node_cleanly(procs, tmp_path, signum):
     for name in ('controller', 'trajectory', 'compensator'):
         procs.start(name, node_args(name, 'compensated'))
     procs.start('plant', node_args('plant', 'compensated', '-p', 'duration:=0.0',
-                                   '-p', 'lockstep.wait_for_subscribers:=4'))
+                                   recorded=True))
     procs.wait_for('plant', 'sim time 1.00 s', 60,
                    also_alive=('controller', 'trajectory', 'compensator', 'recorder'))
     for key in ('compensator', 'controller', 'plant', 'trajectory', 'recorder'):

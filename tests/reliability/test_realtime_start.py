@@ -42,7 +42,8 @@ def test_a_reference_lost_at_the_handshake_is_sent_again(procs):
         procs.start('compensator', node_args('compensator', 'compensated', *REALTIME))
         procs.start('plant', node_args(
             'plant', 'compensated', *REALTIME, '-p', 'duration:=1.0',
-            '-p', 'lockstep.wait_for_subscribers:=2', '-p', 'lockstep.resend_timeout:=1.0',
+            '-p', "lockstep.subscribers:=['trajectory','compensator']",
+            '-p', 'lockstep.resend_timeout:=1.0',
             '-p', 'start_delay:=0.5'))
         procs.wait_for('plant', 'handshake: step 0 published', 60,
                        also_alive=('trajectory', 'compensator'))

@@ -29,7 +29,7 @@ def _run(procs, tmp_path, second):
         procs.start(key, node_args(key, 'compensated'))
     procs.start('compensator_b', node_args('compensator', 'compensated', *second))
     procs.start('plant', node_args('plant', 'compensated', '-p', f'duration:={DURATION}',
-                                   '-p', 'lockstep.wait_for_subscribers:=5'))
+                                   recorded=True, subscribers=('compensator',)))
     cell = ('recorder', 'controller', 'trajectory', 'compensator', 'compensator_b')
     procs.wait_for('plant', 'finished', 120, also_alive=cell)
     assert procs.wait('plant', 30) == 0
@@ -93,10 +93,10 @@ def test_a_second_plant_mid_run_is_rejected_and_the_run_equals_the_core(procs, t
     for key in cell[1:]:
         procs.start(key, node_args(key, 'compensated'))
     procs.start('plant', node_args('plant', 'compensated', '-p', f'duration:={duration}',
-                                   '-p', 'lockstep.wait_for_subscribers:=4'))
+                                   recorded=True))
     procs.wait_for('plant', 'sim time 1.00 s', 120, also_alive=cell)
     procs.start('plant_b', node_args('plant', 'compensated', '-p', 'duration:=30.0',
-                                     '-p', 'lockstep.wait_for_subscribers:=1',
+                                     '-p', "lockstep.subscribers:=['controller']",
                                      '-p', 'lockstep.resend_timeout:=0.5',
                                      '-p', 'start_delay:=0.0'))
     procs.wait_for('plant_b', 'starting:', 60, also_alive=cell + ('plant',))

@@ -128,7 +128,7 @@ def test_a_second_plant_during_a_demo_makes_the_run_void(procs, tmp_path, attemp
         procs.wait_for_file(out_dir / 'logs' / 'compensated' / 'plant.log', 'sim time 1.00 s',
                             200)
         procs.start('plant_b', node_args('plant', 'compensated', '-p', 'duration:=60.0',
-                                         '-p', 'lockstep.wait_for_subscribers:=1',
+                                         '-p', "lockstep.subscribers:=['controller']",
                                          '-p', 'lockstep.resend_timeout:=0.5',
                                          '-p', 'start_delay:=0.0'))
         procs.wait_for('plant_b', 'starting:', 60)
@@ -155,7 +155,7 @@ def test_scripts_refuse_a_domain_where_their_nodes_run(procs, tmp_path):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     procs.start('compensator', node_args('compensator', 'compensated'))
     procs.start('plant', node_args('plant', 'uncertain', '-p',
-                                   'lockstep.wait_for_subscribers:=9'))  # waits, never steps
+                                   "lockstep.subscribers:=['nobody']"))  # waits, never steps
     for key in ('compensator', 'plant'):
         procs.wait_for(key, 'lockstep timing', 60)
     cases = (('compensator.sh', (), {'compensator'}),

@@ -58,6 +58,24 @@ def unavailable():
     return None
 
 
+def ros_environment(domain_id, discovery, peer=None):
+    """Return the ROS 2 environment of a node that talks to other hosts.
+
+    discovery: 'subnet' (multicast discovery on the link: ROS_AUTOMATIC_DISCOVERY_RANGE=
+    SUBNET) or 'static' (no multicast: LOCALHOST range plus ROS_STATIC_PEERS = ``peer``, the
+    other host). Fast DDS is restricted to UDPv4 (FASTDDS_BUILTIN_TRANSPORTS), as between
+    containers: no shared-memory transport is even tried.
+    """
+    env = {'ROS_DOMAIN_ID': str(domain_id), 'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
+    if discovery == 'subnet':
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'
+    elif discovery == 'static':
+        env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_STATIC_PEERS=peer)
+    else:
+        raise ValueError(f"discovery must be 'subnet' or 'static', got {discovery!r}")
+    return env
+
+
 @dataclass(frozen=True)
 class Host:
     """One host: its network namespace, its address on the link, the other host's address.
@@ -80,19 +98,9 @@ class Host:
     def ros_environment(self, domain_id, discovery):
         """Return the ROS 2 environment of a node on this host talking to the other one.
 
-        discovery: 'subnet' (multicast discovery on the link: ROS_AUTOMATIC_DISCOVERY_RANGE=
-        SUBNET) or 'static' (no multicast: LOCALHOST range plus ROS_STATIC_PEERS = the other
-        host). Fast DDS is restricted to UDPv4 (FASTDDS_BUILTIN_TRANSPORTS), as between
-        containers: no shared-memory transport is even tried.
+        See ``ros_environment`` (the other host is the static peer).
         """
-        env = {'ROS_DOMAIN_ID': str(domain_id), 'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
-        if discovery == 'subnet':
-            env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'
-        elif discovery == 'static':
-            env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_STATIC_PEERS=self.peer)
-        else:
-            raise ValueError(f"discovery must be 'subnet' or 'static', got {discovery!r}")
-        return env
+        return ros_environment(domain_id, discovery, self.peer)
 
     def environment(self, domain_id, discovery, base=None):
         """Return ``base`` (default os.environ) with this host's ROS settings.

@@ -20,7 +20,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
-from nnref.lockstep.topics import JOINT_STATES
+from nnref.lockstep.topics import JOINT_STATES, TIMING_PROBE
 from nnref.nodes.interface.qos import STEP_QOS
 
 
@@ -29,7 +29,7 @@ class TimingProbe(Node):
 
     def __init__(self, topic):
         """Subscribe with the interface QoS."""
-        super().__init__('bench_timing_probe')
+        super().__init__(TIMING_PROBE)
         self.rows = []
         self.create_subscription(JointState, topic, self._on_message, STEP_QOS)
 

@@ -129,6 +129,16 @@ class Plant:
         self.applied_torque = (tau1, tau2)
         self.step_index += 1
 
+    def hold(self):
+        """Hold the joints for one control period, at rest: the drive's brakes are engaged.
+
+        The state keeps q with zero speed; the applied torque is zero (``nnref.core.drive``).
+        """
+        q1, q2 = self.state[0], self.state[1]
+        self.state = (q1, q2, 0.0, 0.0)
+        self.applied_torque = (0.0, 0.0)
+        self.step_index += 1
+
     def true_contact_force(self):
         """Return the noise-free contact force (F_x, F_y) at the current state [N]."""
         return true_contact_force(self.model, self.state[0], self.state[1])

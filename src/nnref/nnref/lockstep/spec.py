@@ -10,15 +10,17 @@ is derived here from the scenario presets (``core.scenarios``) and the wiring
 - scenario -> files: ``config/<node>.yaml``, then the cell's overlay
   (``config/scenarios/<cell>.yaml``), then ``compensated.yaml`` for a compensated scenario;
 - without a compensator the task's trajectory is remapped onto the controller's reference;
-- the plant's ``lockstep.wait_for_subscribers``: every /joint_states subscriber of the graph
-  (nodes started elsewhere included), the recorder and any extra ones (a probe);
+- the plant's ``lockstep.subscribers``: the nodes with a /joint_states subscription (nodes
+  started elsewhere included), the recorder and any extra ones (a probe), by name;
 - the recorder's ``wait_for_topics``: the recorded topics the graph publishes.
 
 Command line (for scripts): ``python -m nnref.lockstep.spec scenarios
 [--cells|--demo|--paper|--harsh]`` prints scenario names; ``... launch --scenario NAME [options]``
 prints, per node to start, its name and its arguments, each ended by a NUL byte, a node
 ended by an empty field; ``... steps --scenario NAME [the same options]`` prints the recorded
-topics that have a message for every step (``Graph.step_topics``), one a line.
+topics that have a message for every step (``Graph.step_topics``), one a line; ``...
+priorities`` prints the real-time priorities (``NAME:PRIORITY`` per line); ``... compose``
+prints docker/compose.yaml.
 """
 
 import argparse
@@ -30,23 +32,24 @@ import sys
 from nnref.core.scenarios import CELLS, SCENARIO_NAMES
 from nnref.lockstep.topics import (
     CLOCK,
+    COMPENSATOR,
+    CONTROLLER,
     DEFAULT_RECORDED_TOPICS,
     DESIRED_TRAJECTORY,
     DIAGNOSTICS,
     ENDPOINTS,
+    NODE_NAMES,
+    PLANT,
+    RECORDER,
     REFERENCE_TRAJECTORY,
     STEP_CLOCK,
+    TIMING_PROBE,
+    TRAJECTORY,
 )
 
-NODE_CLASSES = {
-    'plant': 'nnref.nodes.plant_node:PlantNode',
-    'controller': 'nnref.nodes.controller_node:ControllerNode',
-    'trajectory': 'nnref.nodes.trajectory_node:TrajectoryNode',
-    'compensator': 'nnref.nodes.compensator_node:CompensatorNode',
-    'recorder': 'nnref.nodes.recorder_node:RecorderNode',
-}
-START_ORDER = ('recorder', 'controller', 'compensator', 'trajectory', 'plant')
-"""Processes start in this order: the plant last, it waits for the others."""
+PRIORITIES = {PLANT: 80, CONTROLLER: 70, COMPENSATOR: 60, TRAJECTORY: 60}
+"""SCHED_FIFO priorities of the real-time graph (``--fifo``): the plant (the robot) first, then
+the sealed controller; the recorder stays on the default policy."""
 COMPENSATED_FILE = 'compensated.yaml'
 PAPER_SCENARIOS = ('nominal', 'uncertain', 'compensated')
 """The paper's three runs (Sec. V-B and V-C)."""
@@ -56,7 +59,7 @@ DEMO_SCENARIOS = PAPER_SCENARIOS + HARSH_SCENARIOS
 """What scripts/demo.sh runs by default: the paper's three runs, then the harsh pair."""
 CELL_NAMES = tuple(name for name in SCENARIO_NAMES if name not in CELLS)
 """The scenarios without a compensator: the robot cells (scripts/cell.sh)."""
-REMAPS_WITHOUT_COMPENSATOR = {'trajectory': ((DESIRED_TRAJECTORY, REFERENCE_TRAJECTORY),)}
+REMAPS_WITHOUT_COMPENSATOR = {TRAJECTORY: ((DESIRED_TRAJECTORY, REFERENCE_TRAJECTORY),)}
 """Without a compensator the task's trajectory is the controller's reference."""
 PROCESS_START_DELAY = 1.0
 """s the plant of separate processes waits, once its subscribers are there, for the rest."""
@@ -66,10 +69,14 @@ class SpecError(ValueError):
     """A graph that cannot be specified (unknown scenario or node); the message is one line."""
 
 
+def node_module(name):
+    """Return the module of node ``name``: ``nnref.nodes.<name>_node`` (its ``main``)."""
+    return f'nnref.nodes.{name}_node'
+
+
 def node_class(name):
-    """Return the node class of node ``name`` (imports it: needs rclpy)."""
-    module, _, cls = NODE_CLASSES[name].partition(':')
-    return getattr(importlib.import_module(module), cls)
+    """Return the node class of node ``name``, ``<Name>Node`` (imports it: needs rclpy)."""
+    return getattr(importlib.import_module(node_module(name)), f'{name.capitalize()}Node')
 
 
 def config_dir():
@@ -104,7 +111,7 @@ def node_param_files(node, scenario, directory=None):
     """Return the parameter files of ``node`` in ``scenario``: its own, then the overlays."""
     d = directory or config_dir()
     overlays = scenario_files(scenario)
-    if node == 'recorder':
+    if node == RECORDER:
         overlays = ()
     return (os.path.join(d, f'{node}.yaml'),
             *(os.path.join(d, 'scenarios', f) for f in overlays))
@@ -171,29 +178,30 @@ class Graph:
 
 
 def graph(scenario, *, timing='lockstep', compensator=None, start=None, elsewhere=(),
-          record=None, overwrite=False, extra_subscribers=0, processes=True, files=None,
+          record=None, overwrite=False, extra_subscribers=(), processes=True, files=None,
           directory=None):
     """Return the Graph of ``scenario``.
 
     compensator: None = when the scenario has one; True/False forces it (a cell with a
     compensator in front, started elsewhere). start: the nodes to start (default: all of the
-    graph but ``elsewhere``); the others are started elsewhere, and counted as subscribers.
+    graph but ``elsewhere``); the others are started elsewhere, and waited for as subscribers.
     record: bag path: a recorder is started too (overwrite: replace an existing bag).
-    extra_subscribers: more /joint_states subscribers to wait for (a probe). processes: the
-    nodes run as separate processes (the plant then also waits ``PROCESS_START_DELAY``).
-    files: parameter files for every node instead of its own and the scenario's.
-    directory: where the parameter files are (default: ``config_dir()``).
+    extra_subscribers: the names of more /joint_states subscribers to wait for (a probe).
+    processes: the nodes run as separate processes (the plant then also waits
+    ``PROCESS_START_DELAY``). files: parameter files for every node instead of its own and
+    the scenario's. directory: where the parameter files are (default: ``config_dir()``).
     """
     check_scenario(scenario)
     with_compensator = scenario in CELLS if compensator is None else bool(compensator)
-    members = [name for name in ENDPOINTS if with_compensator or name != 'compensator']
+    members = [name for name in ENDPOINTS if with_compensator or name != COMPENSATOR]
     started = [n for n in members if n not in elsewhere] if start is None else list(start)
     unknown = [name for name in [*started, *elsewhere] if name not in members]
     if unknown:
         raise SpecError(f"node {', '.join(unknown)} is not in the graph of '{scenario}' "
                         f"({', '.join(members)})")
     remaps = {} if with_compensator else REMAPS_WITHOUT_COMPENSATOR
-    subscribers = sum(STEP_CLOCK in ENDPOINTS[name].subscribes for name in members)
+    subscribers = [name for name in NODE_NAMES
+                   if name in members and STEP_CLOCK in ENDPOINTS[name].subscribes]
     published = [_remapped(topic, remaps.get(name, ()))
                  for name in members for topic in ENDPOINTS[name].publishes]
     runs = {}
@@ -201,24 +209,24 @@ def graph(scenario, *, timing='lockstep', compensator=None, start=None, elsewher
                 if t in published and t not in (CLOCK, DIAGNOSTICS)]
     own = {_remapped(topic, remaps.get(name, ())) for name in started
            for topic in ENDPOINTS[name].publishes
-           if timing == 'lockstep' or name == 'plant'}
+           if timing == 'lockstep' or name == PLANT}
     stepped = [t for t in recorded if t in own]
     if record:
         waits = [t for t in recorded if t != STEP_CLOCK]
-        runs['recorder'] = NodeRun('recorder', _files('recorder', scenario, files, directory),
-                                   parameters=(('output', record), ('overwrite', overwrite),
-                                               ('wait_for_topics', waits)))
-        subscribers += 1
+        runs[RECORDER] = NodeRun(RECORDER, _files(RECORDER, scenario, files, directory),
+                                 parameters=(('output', record), ('overwrite', overwrite),
+                                             ('wait_for_topics', waits)))
+        subscribers.insert(0, RECORDER)
     for name in started:
         parameters = [] if timing == 'lockstep' else [('timing', timing)]  # the files: lockstep
-        if name == 'plant':
-            parameters.append(('lockstep.wait_for_subscribers', subscribers + extra_subscribers))
+        if name == PLANT:
+            parameters.append(('lockstep.subscribers', [*subscribers, *extra_subscribers]))
             if processes:
                 parameters.append(('start_delay', PROCESS_START_DELAY))
         runs[name] = NodeRun(name, _files(name, scenario, files, directory),
                              remaps=remaps.get(name, ()), parameters=tuple(parameters))
     return Graph(scenario, with_compensator,
-                 tuple(runs[name] for name in START_ORDER if name in runs),
+                 tuple(runs[name] for name in NODE_NAMES if name in runs),
                  tuple(stepped) if record else ())
 
 
@@ -227,7 +235,7 @@ def _remapped(topic, remaps):
 
 
 def _files(name, scenario, files, directory):
-    if files is not None and name != 'recorder':
+    if files is not None and name != RECORDER:
         return tuple(files)
     return node_param_files(name, scenario, directory)
 
@@ -241,6 +249,8 @@ def main(argv=None):
     names.add_argument('--demo', action='store_true', help="only the demo's scenarios")
     names.add_argument('--paper', action='store_true', help="only the paper's three runs")
     names.add_argument('--harsh', action='store_true', help='only the harsh pair')
+    sub.add_parser('priorities', help='print the real-time priorities, NAME:PRIORITY per line')
+    sub.add_parser('compose', help='print docker/compose.yaml')
     for command, text in (('launch', 'print the nodes to start and their arguments'),
                           ('steps', 'print the recorded topics with a message every step')):
         launch = sub.add_parser(command, help=text)
@@ -252,7 +262,8 @@ def main(argv=None):
                             help='comma-separated nodes of the graph started elsewhere')
         launch.add_argument('--record', help='bag to record (starts a recorder)')
         launch.add_argument('--overwrite', action='store_true', help='replace an existing bag')
-        launch.add_argument('--extra-subscribers', type=int, default=0)
+        launch.add_argument('--probe', action='store_true', help=f'the timing probe '
+                            f'({TIMING_PROBE}) subscribes to /joint_states too')
         launch.add_argument('--config', help='directory of the parameter files')
     ns = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if ns.command == 'scenarios':
@@ -261,12 +272,19 @@ def main(argv=None):
                   SCENARIO_NAMES)
         print('\n'.join(chosen))
         return 0
+    if ns.command == 'priorities':
+        print('\n'.join(f'{name}:{priority}' for name, priority in PRIORITIES.items()))
+        return 0
+    if ns.command == 'compose':
+        from nnref.lockstep.compose import compose_yaml
+        sys.stdout.write(compose_yaml())
+        return 0
     try:
         spec = graph(ns.scenario, timing=ns.timing,
                      compensator={'auto': None, 'yes': True, 'no': False}[ns.compensator],
                      start=ns.start.split(',') if ns.start else None,
                      elsewhere=tuple(filter(None, ns.elsewhere.split(','))), record=ns.record,
-                     overwrite=ns.overwrite, extra_subscribers=ns.extra_subscribers,
+                     overwrite=ns.overwrite, extra_subscribers=(TIMING_PROBE,) if ns.probe else (),
                      directory=ns.config and os.path.abspath(ns.config))
     except SpecError as exc:
         print(f'{parser.prog}: error: {exc}', file=sys.stderr)

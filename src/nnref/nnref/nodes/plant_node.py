@@ -2,15 +2,19 @@
 
 from dataclasses import dataclass
 
+from rclpy.duration import Duration
+from rclpy.qos import qos_check_compatible, QoSCompatibility
 from rclpy.task import Future
 
+from nnref.core.drive import BRAKED, Drive, DriveConfig
 from nnref.core.plant import Plant, PlantConfig
 from nnref.core.schema import check, param, section
 from nnref.core.timing import PeriodErrors
+from nnref.lockstep.plant import Cycles, Resend, Start
 from nnref.lockstep.topics import CLOCK, JOINT_COMMAND, JOINT_STATES, WRENCH
 from nnref.nodes.interface.messages import clock_msg, joint_state_msg, wrench_msg
 from nnref.nodes.runtime.main import run_node
-from nnref.nodes.runtime.node import NnrefNode, timing_param, WARN
+from nnref.nodes.runtime.node import ERROR, HEARD_PATIENCE, NnrefNode, timing_param, WARN
 from nnref.nodes.runtime.parameters import ConfigurationError
 
 
@@ -18,11 +22,12 @@ from nnref.nodes.runtime.parameters import ConfigurationError
 class PlantLockstep:
     """How the plant paces a lockstep run."""
 
-    resend_timeout: float = param(5.0, 'wall time before a step is re-published when no '
-                                  'command arrives (real time: the handshake step 0)', unit='s',
-                                  low=0.01, high=3600.0)
-    wait_for_subscribers: int = param(1, 'matched /joint_states subscriptions to wait for '
-                                      'before the first step', low=0, high=100)
+    resend_timeout: float = param(5.0, 'waiting for a command before a step is published again '
+                                  '(when every subscriber has it, or one joined since; real '
+                                  'time: the handshake step 0)', unit='s', low=0.01,
+                                  high=3600.0)
+    subscribers: tuple = param((), 'the nodes whose /joint_states subscriptions must be matched '
+                               'before the first step (by node name)', item=str)
 
     def __post_init__(self):
         """Validate the options."""
@@ -37,6 +42,7 @@ class PlantOptions:
     duration: float = param(5.0, 'sim time to run, then stop; 0 = run until stopped', unit='s',
                             low=0.0, high=1e6)
     lockstep: PlantLockstep = section(PlantLockstep, 'lockstep pacing')
+    drive: DriveConfig = section(DriveConfig, "real time: the drive's own command watchdog")
     start_delay: float = param(0.0, 'wall time to wait once the subscribers are there, before '
                                'the first step, so that every other endpoint is matched too',
                                unit='s', low=0.0, high=60.0)
@@ -48,22 +54,28 @@ class PlantOptions:
         check(self)
 
 
+NO_WAIT = Duration(nanoseconds=0)
+
+
 class PlantNode(NnrefNode):
     """Publishes /clock, /joint_states and /ft_sensor/wrench; applies /controller/joint_command.
 
     Lockstep: step k is published, the plant waits for the command stamped t_k, integrates
-    and publishes step k + 1. A step without a command for ``lockstep.resend_timeout`` wall
-    seconds is published again (same stamp; the other nodes answer duplicates idempotently).
-    Realtime: a 200 Hz wall timer integrates the latest command, whatever arrived. The clock
-    starts with a handshake: step 0 is published (again every ``lockstep.resend_timeout``)
-    until its command arrives, so the first integrated cycle already has a closed loop.
+    and publishes step k + 1. Realtime: a 200 Hz wall timer integrates the latest command,
+    whatever arrived, through the drive's own watchdog (``nnref.core.drive``: after
+    ``drive.missed_commands`` cycles without a fresh command the drive brakes to a standstill
+    and stays stopped). Both start with a handshake: step 0 is published once the subscribers
+    are there (``lockstep.plant.Start``) until its command arrives, so the first integrated
+    cycle already has a closed loop; a step without a command is published again by the rule
+    of ``lockstep.plant.Resend``.
     """
 
     NAME = 'plant'
+    TITLE = 'Plant: the simulated two-link arm, its joint friction, the wall, the F/T sensor.'
     CONFIG = PlantConfig
     OPTIONS = PlantOptions
     COUNTERS = ('steps_published', 'steps_resent', 'commands_ignored', 'commands_rejected',
-                'late_cycles', 'missed_commands', 'missed_commands_on_time')
+                'late_cycles', 'missed_commands', 'missed_commands_on_time', 'drive_stops')
 
     def __init__(self, **kwargs):
         """Build the plant from parameters."""
@@ -78,37 +90,61 @@ class PlantNode(NnrefNode):
             raise ConfigurationError(
                 f"parameter 'duration' = {options.duration} is shorter than one period "
                 f'({self.config.period} s); 0.0 means run until stopped')
-        self._resend_timeout = options.lockstep.resend_timeout
-        self._wait_for = options.lockstep.wait_for_subscribers
-        self._start_delay = options.start_delay
-        self._ready_since = None
+        self.start = Start(options.lockstep.subscribers, options.start_delay)
+        self.resend = Resend(options.lockstep.resend_timeout)
+        self.drive = Drive(options.drive)
         period = self.config.period
         self._progress_steps = int(round(options.progress_period / period))
         self.done = Future()
         self.subscribe({JOINT_COMMAND: self._on_command})
+        self._step_publishers = (self.out[CLOCK], self.out[JOINT_STATES], self.out[WRENCH])
         self._messages = (None, None, None)  # clock, joint state, wrench: built once, refilled
-        self._published_at = None
         self._command = (0.0, 0.0)
         self._command_step = -1
         self._started = False
+        self._created = self.wall_now()
+        self._offered = None  # the QoS of the /joint_states publisher (_offered_qos)
+        self._missing_logged = False
         self.started_at = None  # wall time [s] (wall_now) of the first published step
         if self.lockstep:
             self.wall_timer(0.005, self._lockstep_watch)
         else:
-            self._tick_period = self.config.period
-            self._last_tick = None
-            self._previous_late = False
-            self._period_errors = PeriodErrors()
-            self.wall_timer(self.config.period, self._realtime_tick)
+            self.cycles = Cycles(period)
+            self.period_errors = PeriodErrors()
+            self.wall_timer(period, self._realtime_tick)
 
     def _ready(self):
-        if (self.out[JOINT_STATES].get_subscription_count() < self._wait_for
-                or self.count_publishers(JOINT_COMMAND) < 1):
-            self._ready_since = None
-            return False
-        if self._ready_since is None:
-            self._ready_since = self.wall_now()
-        return self.wall_now() - self._ready_since >= self._start_delay
+        """Return True once the plant may take step 0 (``lockstep.plant.Start``).
+
+        The ROS graph names the node of each /joint_states subscription (those a reliable
+        publisher can match): asked only once enough of them are matched.
+        """
+        matched = self.out[JOINT_STATES].get_subscription_count()
+        names = []
+        own = self._offered_qos()
+        if own is not None and matched >= len(self.start.subscribers):
+            names = [info.node_name
+                     for info in self.get_subscriptions_info_by_topic(JOINT_STATES)
+                     if qos_check_compatible(own, info.qos_profile)[0]
+                     != QoSCompatibility.ERROR]
+        now = self.wall_now()
+        ready = self.start.ready(now, names, matched, self.count_publishers(JOINT_COMMAND))
+        missing = self.start.missing(names)
+        if (missing and not self._missing_logged
+                and now - self._created > HEARD_PATIENCE):
+            self._missing_logged = True
+            self.get_logger().info('waiting for the /joint_states subscriptions of '
+                                   + ', '.join(missing))
+        return ready
+
+    def _offered_qos(self):
+        """Return the QoS this plant's /joint_states publisher offers, as the graph has it."""
+        if self._offered is None:
+            for info in self.get_publishers_info_by_topic(JOINT_STATES):
+                if (info.node_name, info.node_namespace) == (self.get_name(),
+                                                             self.get_namespace()):
+                    self._offered = info.qos_profile
+        return self._offered
 
     def _finished(self):
         return self.total_steps > 0 and self.plant.step_index >= self.total_steps
@@ -120,9 +156,8 @@ class PlantNode(NnrefNode):
         clock, js, wrench = self._messages
         self._messages = (clock_msg(stamp, clock), joint_state_msg(stamp, m.q, m.qd, m.effort, js),
                           wrench_msg(stamp, m.force, wrench))
-        self.publish_answer(zip((self.out[CLOCK], self.out[JOINT_STATES], self.out[WRENCH]),
-                                self._messages))
-        self._published_at = self.wall_now()
+        self.publish_answer(zip(self._step_publishers, self._messages))
+        self.resend.published(self.wall_now(), self.out[JOINT_STATES].get_subscription_count())
         self.last_step = k
         self.count('steps_published')
         if self._progress_steps and k and k % self._progress_steps == 0:
@@ -138,7 +173,7 @@ class PlantNode(NnrefNode):
     def publish_diagnostics(self):
         """Publish health and counters; in real time also the tick period error [ms]."""
         if not self.lockstep:
-            stats = self._period_errors
+            stats = self.period_errors
             self.measurements.update({
                 'period_error_p50_ms': stats.percentile(50.0) * 1e3,
                 'period_error_p99_ms': stats.percentile(99.0) * 1e3,
@@ -146,6 +181,27 @@ class PlantNode(NnrefNode):
         super().publish_diagnostics()
 
     # --- lockstep ------------------------------------------------------------------------
+
+    def _acknowledged(self):
+        """Return True when every subscriber acknowledged what the plant published."""
+        return all(p.wait_for_all_acked(NO_WAIT) for p in self._step_publishers)
+
+    def _check_resend(self):
+        """Publish the current step again when the rule of ``Resend`` says so; report."""
+        verdict = self.resend.check(self.wall_now(), self._acknowledged,
+                                    self.out[JOINT_STATES].get_subscription_count())
+        if verdict is None:
+            return
+        k, timeout = self.plant.step_index, self.resend.timeout
+        if verdict == 'resend':
+            self.count('steps_resent')
+            self.set_fault('command_timeout', f'no command for step {k} within {timeout} s; '
+                           're-publishing', level=WARN)
+            self._publish_step()
+        else:
+            self.set_fault('command_timeout', f'no command for step {k} within {timeout} s; '
+                           'a subscriber has not taken it yet (stopped?): waiting',
+                           level=WARN)
 
     def _lockstep_watch(self):
         if self.done.done():
@@ -157,11 +213,7 @@ class PlantNode(NnrefNode):
                 self.started_at = self.wall_now()
                 self._publish_step()
             return
-        if self.wall_now() - self._published_at > self._resend_timeout:
-            self.count('steps_resent')
-            self.set_fault('command_timeout', f'no command for step {self.plant.step_index} '
-                           f'within {self._resend_timeout} s; re-publishing', level=WARN)
-            self._publish_step()
+        self._check_resend()
 
     def _on_command(self, msg):
         k = self.step_of(msg.header.stamp)
@@ -170,17 +222,15 @@ class PlantNode(NnrefNode):
                 self.count('commands_ignored')
                 return
             self.clear_fault('command_timeout')
-            self._apply(msg)
+            self.plant.step(self._checked(msg))
             if self._finished():
+                self.resend.stop()
                 self._finish()
             else:
                 self._publish_step()
         else:
             self._command = self._checked(msg)
             self._command_step = k
-
-    def _apply(self, msg):
-        self.plant.step(self._checked(msg))
 
     def _checked(self, msg):
         tau = tuple(msg.effort)
@@ -204,32 +254,40 @@ class PlantNode(NnrefNode):
                 self._publish_step()
             return
         now = self.wall_now()
-        if self._last_tick is None:
+        k = self.plant.step_index
+        if self.cycles.last_tick is None:
             if self._command_step != 0:  # handshake: the loop has not answered step 0 yet
-                if now - self._published_at > self._resend_timeout:
-                    self.count('steps_resent')
-                    self._publish_step()
+                self._check_resend()
                 return
+            self.resend.stop()
             self.get_logger().info(f'starting: {self.total_steps} steps at '
                                    f'{1.0 / self.config.period:.0f} Hz wall clock')
-        else:
-            error = now - self._last_tick - self._tick_period
-            self._period_errors.add(error)
-            late = abs(error) > 1e-3
-            if late:
-                self.count('late_cycles')
-            if self._command_step != self.plant.step_index:
-                self.count('missed_commands')
-                if not (late or self._previous_late):
-                    # The plant itself kept time: the loop, not a stalled machine, was late.
-                    self.count('missed_commands_on_time')
-            self._previous_late = late
-        self.plant.step(self._command)
-        self._last_tick = now
+        error, late, missed, on_time = self.cycles.tick(now, k, self._command_step)
+        if error is not None:
+            self.period_errors.add(error)
+        for counter, happened in (('late_cycles', late), ('missed_commands', missed),
+                                  ('missed_commands_on_time', on_time)):
+            if happened:
+                self.count(counter)
+        self._drive(k, missed)
         if self._finished():
             self._finish()
             return
         self._publish_step()
+
+    def _drive(self, k, missed):
+        """Integrate cycle k through the drive (``nnref.core.drive``): it stops on its own."""
+        drive = self.drive
+        if drive.cycle(k, not missed):
+            self.count('drive_stops')
+            self.set_fault('drive_stop', f'no command for {drive.config.missed_commands} cycles '
+                           f'(step {k}): the drive brakes to a standstill and stays stopped '
+                           'until the plant is restarted', level=ERROR)
+        tau = drive.torque(self._command, self.plant.state[2:])
+        if drive.state == BRAKED:
+            self.plant.hold()
+        else:
+            self.plant.step(tau)
 
 
 def main(args=None):

@@ -106,6 +106,7 @@ class RecorderNode(ConfiguredNode):
     """Record topics to an MCAP file until close() (called by main on Ctrl-C / SIGTERM)."""
 
     NAME = 'recorder'
+    TITLE = 'MCAP recorder (docs/bags.md): the topics, the file and how it is written.'
     OPTIONS = RecorderConfig
     SIM_TIME = False
 

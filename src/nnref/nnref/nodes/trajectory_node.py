@@ -31,6 +31,7 @@ class TrajectoryNode(NnrefNode):
     """
 
     NAME = 'trajectory'
+    TITLE = 'Task: approach the wall, press with F_d, follow a sinusoid in y.'
     CONFIG = TaskConfig
     OPTIONS = TrajectoryOptions
     PREFIX = 'task.'

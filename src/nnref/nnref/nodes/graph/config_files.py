@@ -18,15 +18,9 @@ import os
 import sys
 
 from nnref.core import schema
-from nnref.lockstep.spec import node_class, NODE_CLASSES
+from nnref.lockstep.spec import node_class
+from nnref.lockstep.topics import NODE_NAMES
 
-HEADERS = {
-    'plant': 'Plant: the simulated two-link arm, its joint friction, the wall, the F/T sensor.',
-    'controller': 'Sealed impedance controller: eq. (10) gains, nominal model, safety limits.',
-    'trajectory': 'Task: approach the wall, press with F_d, follow a sinusoid in y.',
-    'compensator': "Reference compensator: network, the controller's published gains, training.",
-    'recorder': 'MCAP recorder (docs/bags.md): the topics, the file and how it is written.',
-}
 NOTE = ('# Generated from the configuration dataclasses (python -m '
         'nnref.nodes.graph.config_files config/).\n'
         '# Doubles are written with a decimal point (100.0): ROS 2 parameters are typed.')
@@ -74,9 +68,9 @@ def parameters_yaml(node, leaves):
 
 def files():
     """Return {file name: text} of every generated file in config/."""
-    return {f'{name}.yaml': (f'# {HEADERS[name]}\n{NOTE}\n'
+    return {f'{name}.yaml': (f'# {node_class(name).TITLE}\n{NOTE}\n'
                              + parameters_yaml(name, node_leaves(node_class(name))))
-            for name in NODE_CLASSES}
+            for name in NODE_NAMES}
 
 
 def main(argv=None):

@@ -23,7 +23,7 @@ import os
 import sys
 import time
 
-from nnref.lockstep.spec import NODE_CLASSES
+from nnref.lockstep.topics import NODE_NAMES
 
 DISCOVERY_S = 4.0
 """Wall seconds the graph is watched before a domain counts as free or a name as absent. A
@@ -118,7 +118,7 @@ def main(argv=None):
     pick.add_argument('domains', nargs='+', type=int, metavar='DOMAIN')
     args = parser.parse_args(argv)
     if args.command == 'running':
-        found = running(args.names or list(NODE_CLASSES),
+        found = running(args.names or list(NODE_NAMES),
                         int(os.environ.get('ROS_DOMAIN_ID') or 0))
     else:
         found = free(args.domains)

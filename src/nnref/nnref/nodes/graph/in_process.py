@@ -32,6 +32,7 @@ from nnref.nodes.interface.qos import STEP_QOS
 from nnref.lockstep.topics import (
     CORRECTION,
     DESIRED_TRAJECTORY,
+    GRAPH_PROBE,
     JOINT_COMMAND,
     JOINT_STATES,
     REFERENCE_TRAJECTORY,
@@ -57,7 +58,7 @@ class Probe(Node):
 
     def __init__(self, period, **kwargs):
         """Subscribe to the interface topics."""
-        super().__init__('graph_probe', **kwargs)
+        super().__init__(GRAPH_PROBE, **kwargs)
         self.steps = StepClock(period)
         self.rows = {}
         for topic in RECORDED:
@@ -96,7 +97,8 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
     value, TimeoutError if the run does not finish within ``timeout`` wall seconds.
     """
     try:
-        spec = graph(scenario, compensator=compensator, extra_subscribers=int(record),
+        spec = graph(scenario, compensator=compensator,
+                     extra_subscribers=(GRAPH_PROBE,) if record else (),
                      processes=False, files=param_files)
     except SpecError as exc:
         raise ConfigurationError(str(exc)) from None
