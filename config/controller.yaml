@@ -82,9 +82,9 @@ controller:
     # control period (sampling time) [s]
     period: 0.005
     lockstep:
-      # wall time to wait for the reference of a step before holding the last valid one (a stalled process or machine does not count) [s]
-      reference_timeout: 0.5
-      # the wait per step while the reference is lost (short, so the run goes on; long enough for a restarted compensator to answer) [s]
-      lost_reference_timeout: 0.02
+      # waiting for the reference of a step before holding the last valid one (a stalled process or machine does not count; longer than a node stopped for 10 s, which a lockstep run rides out unchanged) [s]
+      reference_timeout: 15.0
+      # the wait per step while the previous step was held (short, so the run goes on; long enough for a restarted compensator to answer) [s]
+      held_reference_timeout: 0.02
     # wall time without /joint_states before 'sensors lost' is reported [s]
     sensor_timeout: 2.0

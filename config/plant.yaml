@@ -56,6 +56,8 @@ plant:
       resend_timeout: 5.0
       # the nodes whose /joint_states subscriptions must be matched before the first step (by node name)
       subscribers: []
+      # steps the plant may run ahead of the recorder's /recorder/progress (0: do not wait for a recorder)
+      recorder_lead: 0
     drive:
       # consecutive real-time cycles without a fresh command before the drive stops on its own (Franka: 20)
       missed_commands: 20

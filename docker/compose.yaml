@@ -66,7 +66,7 @@ services:
               "--params-file", "config/scenarios/uncertain.yaml", "--params-file",
               "config/scenarios/compensated.yaml", "-p",
               "lockstep.subscribers:=['recorder','controller','compensator','trajectory']", "-p",
-              "start_delay:=1.0"]
+              "lockstep.recorder_lead:=50", "-p", "start_delay:=1.0"]
 
 networks:
   nnref: {}

@@ -2,7 +2,7 @@
 
 import pytest
 
-from nnref.lockstep.join import StepJoin
+from nnref.lockstep.join import READ_BEHIND, StepJoin
 
 
 class Node:
@@ -103,3 +103,13 @@ def test_bad_arguments_are_refused():
         StepJoin(('a',), None, None, keep='random')
     with pytest.raises(ValueError, match='required inputs'):
         StepJoin(('a',), None, None, required=('b',))
+
+
+def test_a_sample_far_behind_the_last_answered_step_is_behind():
+    node = Node()
+    assert not node.join.behind(0)  # nothing answered yet
+    for k in range(30):
+        for name in ('lead', 'a', 'b'):
+            node.join.offer(name, k, 1)
+    assert node.join.last_step == 29
+    assert node.join.behind(29 - READ_BEHIND - 1) and not node.join.behind(29 - READ_BEHIND)

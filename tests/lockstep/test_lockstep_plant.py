@@ -1,8 +1,17 @@
-"""The plant's start, re-publication and real-time cycles (no rclpy)."""
+"""The plant's start, re-publication, recorder pace and real-time cycles (no rclpy)."""
 
 import pytest
 
-from nnref.lockstep.plant import Cycles, LATE_CYCLE, Resend, RESEND_CREDIT, Start
+from nnref.lockstep.plant import (
+    Cycles,
+    LATE_CYCLE,
+    RECORDER_LEAD,
+    RecorderPace,
+    Resend,
+    RESEND_CREDIT,
+    Start,
+)
+from nnref.lockstep.topics import REPLAY_DEPTH
 
 NEEDED = ('recorder', 'controller', 'trajectory')
 
@@ -97,3 +106,20 @@ def test_real_time_cycles():
     error, late, missed, on_time = cycles.tick(0.015 + 2 * LATE_CYCLE, 3, command_step=2)
     assert late and missed and not on_time
     assert cycles.tick(0.020 + 2 * LATE_CYCLE, 4, command_step=3)[1:] == (False, True, False)
+
+
+def test_lockstep_runs_at_most_the_lead_ahead_of_the_recorder():
+    """A stopped recorder holds the run within the publishers' replay: the bag loses nothing."""
+    pace = RecorderPace(RECORDER_LEAD)
+    assert RECORDER_LEAD < REPLAY_DEPTH
+    assert pace.may_publish(RECORDER_LEAD - 1, recording=True)  # nothing written yet: -1
+    assert not pace.may_publish(RECORDER_LEAD, recording=True)
+    pace.progress(30)
+    pace.progress(20)  # progress never goes back
+    assert pace.written == 30
+    assert pace.may_publish(30 + RECORDER_LEAD, True)
+    assert not pace.may_publish(31 + RECORDER_LEAD, True)
+    assert pace.may_publish(1000, recording=False)  # no recorder (gone): nothing to wait for
+    assert RecorderPace(0).may_publish(1000, recording=True)  # not asked to wait
+    pace.reset()
+    assert pace.written == -1

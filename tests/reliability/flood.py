@@ -1,11 +1,12 @@
 """A foreign participant that floods one input of the graph (run as its own process).
 
 ``python flood.py TOPIC SECONDS [--after TEXT --log FILE]`` publishes messages of the topic's
-interface type on TOPIC as fast as it can for SECONDS, reliable and keep_last(100) like the
-graph's own publishers: each a foreign sample the graph must reject or ignore (stamped step 0,
-long answered; a /clock at 0 s; a joint command of step 0). With ``--after`` it starts once
-TEXT appears in the file ``--log`` (the plant's 'sim time 0.50 s', say). At the end it prints
-one line: 'sent N in S s (R per second)'.
+interface type on TOPIC as fast as it can for SECONDS: reliable and keep_last(100) like the
+graph's own publishers, as serialized bytes (the fastest way rclpy publishes; 170,000 per
+second with nobody listening). Each is a foreign sample the graph must reject or ignore
+(stamped step 0, long answered; a /clock at 0 s; a joint command of step 0). With ``--after``
+it starts once TEXT appears in the file ``--log`` (the plant's 'sim time 1.00 s', say). At the
+end it prints one line: 'sent N in S s (R per second)'.
 """
 
 import argparse
@@ -14,6 +15,7 @@ import time
 
 import rclpy
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 
 from nnref.core.signals import ReferencePoint
 from nnref.lockstep.topics import (
@@ -59,7 +61,7 @@ def main():
     rclpy.init()
     node = Node('flood')
     publisher = node.create_publisher(MESSAGE_TYPES[ns.topic], ns.topic, STEP_QOS)
-    msg = MESSAGES[ns.topic]()
+    msg = serialize_message(MESSAGES[ns.topic]())  # published as CDR bytes: the fastest rclpy has
     while ns.after:
         with open(ns.log) as f:
             if ns.after in f.read():

@@ -100,6 +100,12 @@ class Processes:
         if proc.poll() is None:
             os.killpg(proc.pid, signum)
 
+    def fifo(self, key, priority):
+        """Move every thread of process ``key`` to SCHED_FIFO at ``priority``; False if refused."""
+        done = subprocess.run(['chrt', '-a', '-f', '-p', str(priority),
+                               str(self.procs[key].pid)], capture_output=True)
+        return done.returncode == 0
+
     def wait(self, key, timeout):
         """Wait for ``key`` to exit; return its status (fail on timeout)."""
         try:

@@ -2,7 +2,7 @@
 
 The cell (plant, controller, task, compensator) runs as separate `ros2 run` processes, like
 the scripts start it; ``flood.py`` publishes on one input of the graph as fast as it can, for
-3 s from 0.5 s of sim time: messages the graph rejects or ignores (stamped step 0, long
+3 s from 1 s of sim time: messages the graph rejects or ignores (stamped step 0, long
 answered). No step may time out (no 'command_timeout', no step re-published), every step is
 commanded and the torques equal the clean core run's.
 """
@@ -68,7 +68,7 @@ def run_cell(procs, topic=None, key=''):
                                                      f'duration:={DURATION}'))
         if topic is not None:
             procs.start('flood' + key, [sys.executable, os.path.join(HERE, 'flood.py'), topic,
-                                        str(FLOOD), '--after', 'sim time 0.50 s', '--log',
+                                        str(FLOOD), '--after', 'sim time 1.00 s', '--log',
                                         plant.log])
         while plant.poll() is None:
             executor.spin_once(timeout_sec=0.01)
@@ -78,6 +78,8 @@ def run_cell(procs, topic=None, key=''):
         while len(commands.tau) < N and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
         assert plant.returncode == 0, procs.log('plant' + key)
+        if topic is not None:
+            assert procs.wait('flood' + key, 30) == 0, procs.log('flood' + key)
         for name in CELL:
             assert procs.stop(name + key, signal.SIGINT) == 0, procs.log(name + key)
     finally:

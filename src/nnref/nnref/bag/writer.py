@@ -97,13 +97,21 @@ class _UnbufferedFile:
         self._file.close()
 
 
-def stamp_ns(cdr):
-    """Return the time stamp at the start of a CDR payload (Header or Time first) in ns."""
+def leading_time(cdr):
+    """Return (sec, nanosec) of the time at the start of a CDR payload (Header or Time first).
+
+    None for a payload too short to hold one. The graph's nodes judge a sample by it before
+    they read the rest.
+    """
     if len(cdr) < 12:
         return None
-    fmt = '<iI' if cdr[1] & 1 else '>iI'
-    sec, nanosec = struct.unpack_from(fmt, cdr, 4)
-    return sec * 1_000_000_000 + nanosec
+    return struct.unpack_from('<iI' if cdr[1] & 1 else '>iI', cdr, 4)
+
+
+def stamp_ns(cdr):
+    """Return the time stamp at the start of a CDR payload (Header or Time first) in ns."""
+    time = leading_time(cdr)
+    return None if time is None else time[0] * 1_000_000_000 + time[1]
 
 
 class BagWriter:

@@ -14,6 +14,10 @@ one wins), with ``keep='last'`` (default) it replaces the first.
 """
 
 KEEP = ('last', 'first')
+READ_BEHIND = 10
+"""A sample stamped more than this many steps before the last answered step is judged by its
+stamp alone (``behind``): nothing it holds can matter any more, so a node need not read it (a
+foreign flood of old samples costs a node its stamp, not a message to build)."""
 
 
 class StepJoin:
@@ -101,6 +105,10 @@ class StepJoin:
             if len(buffer) > 1 or (buffer and min(buffer) < k):
                 for old in [key for key in buffer if key < k]:
                     del buffer[old]
+
+    def behind(self, k):
+        """Return True when a sample stamped step k is more than ``READ_BEHIND`` steps old."""
+        return k < self.last_step - READ_BEHIND
 
     def latest(self, name):
         """Return (step, sample) of the newest buffered sample of ``name``, or None."""

@@ -14,14 +14,25 @@ drops it when its lease ends) gets it when it goes on: publishing it again would
 the step in every recording, so the plant reports and waits. In real time the same rule repeats
 the handshake step 0 until the loop has answered it.
 
+``RecorderPace``: in lockstep the recorder is part of the loop: the plant does not publish a
+step more than ``lead`` steps ahead of the newest /joint_states the recorder reports written
+(/recorder/progress, every ``PROGRESS_EVERY`` of them), so the publishers' histories
+(``REPLAY_DEPTH``) still hold all the recorder has not received when it was stopped or lagged:
+the bag loses nothing. A recorder that is gone (no progress publisher) is not waited for.
+
 ``Cycles``: the real-time plant's wall-clock ticks: period errors, late cycles, missed commands,
 and whether a miss happened while the plant itself kept time.
 """
 
 from collections import Counter
 
+from nnref.lockstep.topics import REPLAY_DEPTH
 from nnref.lockstep.waiting import Wait
 
+PROGRESS_EVERY = 10
+"""The recorder reports its progress every this many /joint_states written."""
+RECORDER_LEAD = REPLAY_DEPTH // 2
+"""Steps a lockstep plant may run ahead of the recorder's progress (well within the replay)."""
 RESEND_CREDIT = 0.05
 """s of waiting one resend check may count (the checks run every 5 ms)."""
 LATE_CYCLE = 1e-3
@@ -94,6 +105,27 @@ class Resend:
         joined = subscribers > before
         self._wait.start(now, subscribers if joined else before)
         return 'resend' if joined or acknowledged() else 'waiting'
+
+
+class RecorderPace:
+    """Whether the plant may publish a step now, as far as the recorder is concerned."""
+
+    def __init__(self, lead):
+        """Run at most ``lead`` steps ahead of the recorder's progress (0: do not wait)."""
+        self.lead = lead
+        self.written = -1  # the newest step the recorder reported written
+
+    def progress(self, k):
+        """Note that the recorder has written the /joint_states of step k."""
+        self.written = max(self.written, k)
+
+    def may_publish(self, k, recording):
+        """Return True if step k may be published; recording: a recorder reports progress."""
+        return not (self.lead and recording) or k - self.written <= self.lead
+
+    def reset(self):
+        """Forget the progress (a new run of the recorder)."""
+        self.written = -1
 
 
 class Cycles:

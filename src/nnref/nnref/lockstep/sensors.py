@@ -6,9 +6,11 @@ the sequence it accepted (``SensorSequence``) and judges every new step against 
 
 - the first step heard opens the sequence; the same step again (a re-published step) and the
   next one continue it;
-- going back is a restarted plant only at step 0 after ``RESTART_SILENCE`` s without an
-  accepted sample (a plant always starts there, and a process restart takes longer); any other
-  step back is 'backward';
+- going back is a restarted plant only at step 0 after ``RESTART_SILENCE`` s in which no
+  /joint_states sample was heard at all (a plant always starts there, a process restart takes
+  longer, and the old plant's samples have stopped: a foreign flood of step 0 beside a running
+  plant is never a restart, however late the node reads the plant's samples); any other step
+  back is 'backward';
 - a step farther ahead is the plant's (steps lost in an outage, a plant with another period;
   reported as a gap) while /joint_states has one publisher; with more than one it is 'future'
   until ``CONFIRM_STEPS`` consecutive steps of that new sequence arrived, so a single foreign
@@ -21,6 +23,8 @@ ahead of the newest accepted joint state (``ahead``): one for the topics' delive
 more in real time. Only a foreign one is.
 """
 
+from nnref.lockstep.join import READ_BEHIND
+
 INPUT_LEAD = 2
 """Steps another input may be ahead of the newest accepted /joint_states step."""
 CONFIRM_STEPS = 3
@@ -32,30 +36,41 @@ RESTART_SILENCE = 0.5
 class SensorSequence:
     """The plant's sequence of /joint_states steps as one node accepted it.
 
-    ``problem(k, now, publishers)`` judges a new step, ``accept(k, now)`` takes it; ``seen``
-    is the newest accepted step (None before the first), ``gap`` the (previous, k) of the last
+    ``heard(now)`` for every /joint_states sample as it arrives (whatever it holds), then
+    ``problem(k, publishers)`` judges its step and ``accept(k)`` takes it; ``seen`` is the
+    newest accepted step (None before the first), ``gap`` the (previous, k) of the last
     accepted step when it came after lost steps (else None).
     """
 
     def __init__(self):
-        """Nothing accepted yet."""
+        """Nothing heard or accepted yet."""
         self.seen = None
         self.gap = None
-        self._accepted_at = None
+        self._heard_at = None
+        self._silence = float('inf')  # s between the last sample heard and the one before
         self._candidate = None  # (step, count) of a sequence far ahead, being confirmed
 
-    def problem(self, k, now, publishers):
+    def heard(self, now):
+        """Note a /joint_states sample arriving at ``now`` [s] (before it is judged)."""
+        if self._heard_at is not None:
+            self._silence = now - self._heard_at
+        self._heard_at = now
+
+    def _restart(self, k):
+        return k == 0 and self._silence >= RESTART_SILENCE
+
+    def problem(self, k, publishers):
         """Return why /joint_states step k does not continue the sequence, or None.
 
-        now: the time [s] (the clock of ``accept``); publishers: a callable returning the
-        number of publishers on /joint_states (asked only for a step far ahead).
+        publishers: a callable returning the number of publishers on /joint_states (asked
+        only for a step far ahead).
         """
         seen = self.seen
         if seen is None or seen <= k <= seen + 1:
             self._candidate = None
             return None
         if k < seen:
-            if k == 0 and now - self._accepted_at >= RESTART_SILENCE:
+            if self._restart(k):
                 self._candidate = None
                 return None
             return 'backward'
@@ -73,12 +88,19 @@ class SensorSequence:
         self._candidate = (k, n)
         return 'future'
 
-    def accept(self, k, now):
+    def behind(self, k):
+        """Return True when step k is 'backward' whatever the sample holds (not read).
+
+        More than ``READ_BEHIND`` steps back, and not a restart (step 0 after a silence).
+        """
+        seen = self.seen
+        return seen is not None and k < seen - READ_BEHIND and not self._restart(k)
+
+    def accept(self, k):
         """Take step k (one ``problem`` found none for) as the plant's; return ``gap``."""
         previous = self.seen
         self.gap = (previous, k) if previous is not None and k > previous + 1 else None
         self.seen = k
-        self._accepted_at = now
         return self.gap
 
     def ahead(self, k):

@@ -11,7 +11,8 @@ is derived here from the scenario presets (``core.scenarios``) and the wiring
   (``config/scenarios/<cell>.yaml``), then ``compensated.yaml`` for a compensated scenario;
 - without a compensator the task's trajectory is remapped onto the controller's reference;
 - the plant's ``lockstep.subscribers``: the nodes with a /joint_states subscription (nodes
-  started elsewhere included), the recorder and any extra ones (a probe), by name;
+  started elsewhere included), the recorder and any extra ones (a probe), by name; with a
+  recorder in lockstep its ``lockstep.recorder_lead`` (``lockstep.plant.RecorderPace``);
 - the recorder's ``wait_for_topics``: the recorded topics the graph publishes.
 
 Command line (for scripts): ``python -m nnref.lockstep.spec scenarios
@@ -30,6 +31,7 @@ import os
 import sys
 
 from nnref.core.scenarios import CELLS, SCENARIO_NAMES
+from nnref.lockstep.plant import RECORDER_LEAD
 from nnref.lockstep.topics import (
     CLOCK,
     COMPENSATOR,
@@ -221,6 +223,8 @@ def graph(scenario, *, timing='lockstep', compensator=None, start=None, elsewher
         parameters = [] if timing == 'lockstep' else [('timing', timing)]  # the files: lockstep
         if name == PLANT:
             parameters.append(('lockstep.subscribers', [*subscribers, *extra_subscribers]))
+            if record and timing == 'lockstep':
+                parameters.append(('lockstep.recorder_lead', RECORDER_LEAD))
             if processes:
                 parameters.append(('start_delay', PROCESS_START_DELAY))
         runs[name] = NodeRun(name, _files(name, scenario, files, directory),

@@ -19,10 +19,13 @@ TARGET_WRENCH = '/controller/target_wrench'
 JOINT_COMMAND = '/controller/joint_command'
 CORRECTION = '/compensator/correction'
 DIAGNOSTICS = '/diagnostics'
+RECORDER_PROGRESS = '/recorder/progress'
 
 REPLAY_DEPTH = 100
-"""Keep-last depth of every step topic (reliable, volatile): in lockstep nothing is lost; after
-an outage a publisher replays at most this many steps to a subscriber that was cut off."""
+"""Keep-last depth of every step topic's publishers (reliable, volatile): after an outage a
+publisher replays at most this many steps to a subscriber that was cut off. A lockstep node
+keeps all it receives (a foreign flood on an input cannot push the plant's sample of a step out
+of its queue); a real-time one the newest ``REPLAY_DEPTH``."""
 
 JOINT_NAMES = ('joint1', 'joint2')
 """The plant's joints, in the order of /joint_states and /controller/joint_command."""
@@ -37,11 +40,14 @@ INTERFACE_TYPES = {
     JOINT_COMMAND: 'sensor_msgs/msg/JointState',
     CORRECTION: 'geometry_msgs/msg/Vector3Stamped',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+    RECORDER_PROGRESS: 'rosgraph_msgs/msg/Clock',
 }
 """Topic name -> ROS 2 type name ('pkg/msg/Type') of every interface topic."""
 
-DEFAULT_RECORDED_TOPICS = tuple(topic for topic in INTERFACE_TYPES if topic != CLOCK)
-"""Topics recorded by default: the interface without /clock (every stamp already is sim time)."""
+DEFAULT_RECORDED_TOPICS = tuple(topic for topic in INTERFACE_TYPES
+                                if topic not in (CLOCK, RECORDER_PROGRESS))
+"""Topics recorded by default: the interface without /clock (every stamp already is sim time)
+and without the recorder's own progress."""
 
 
 PLANT, CONTROLLER, TRAJECTORY, COMPENSATOR, RECORDER = (

@@ -13,6 +13,7 @@ import os
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from nnref.bag.writer import leading_time
 from nnref.core.compensator import CompensatorConfig, ReferenceCompensator
 from nnref.core.schema import check, param, section
 from nnref.lockstep.compensator import LateSteps, PlantClock, RESYNC_STEPS, STALE_STEPS
@@ -129,7 +130,7 @@ class CompensatorNode(NnrefNode):
         self.subscribe({JOINT_STATES: self._on_joint_state, WRENCH: self.on_wrench,
                         DESIRED_TRAJECTORY: self._on_desired, TARGET_WRENCH: self._on_target})
         self._phi = self._reference = None  # the messages, built at the first step, refilled
-        self.create_subscription(Clock, CLOCK, self._on_clock, CLOCK_QOS)
+        self.create_subscription(Clock, CLOCK, self._on_clock, CLOCK_QOS, raw=True)
         self.watch_sensors(options.sensor_timeout, 'inputs_lost', 'not publishing', WARN)
 
     def _on_joint_state(self, msg):
@@ -146,12 +147,22 @@ class CompensatorNode(NnrefNode):
                 f'learning paused until {RESYNC_STEPS} steps are answered in time')
         self.join.offer(JOINT_STATES, k, sample)
 
-    def _on_clock(self, msg):
-        """Take the plant's sim clock, or reject it ('clock_rejected_<reason>', ``PlantClock``)."""
-        t = msg.clock
-        reason = self.clock.offer(t.sec, t.nanosec, lambda: self.steps.index(t), self.join.newest)
+    def _on_clock(self, data):
+        """Take the plant's sim clock, or reject it ('clock_rejected_<reason>', ``PlantClock``).
+
+        Read from the CDR bytes (a Clock is its time: a flood costs no message to build).
+        """
+        stamp = leading_time(data)
+        if stamp is None:
+            self.reject(CLOCK, 'invalid', None)
+            return
+        sec, nanosec = stamp
+
+        def index():
+            return self.steps.locate_ns(sec * 1_000_000_000 + nanosec)[0]
+        reason = self.clock.offer(sec, nanosec, index, self.join.newest)
         if reason is not None:
-            self.reject(CLOCK, reason, None if reason == 'invalid' else self.steps.index(t))
+            self.reject(CLOCK, reason, None if reason == 'invalid' else index())
 
     def _on_desired(self, msg):
         k = self.step_of(msg.header.stamp)

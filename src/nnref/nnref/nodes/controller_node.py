@@ -40,13 +40,15 @@ TIMEOUT_CHECK = 0.002  # s between the checks of the lockstep reference wait
 class ControllerLockstep:
     """How long the controller waits for the reference of a lockstep step."""
 
-    reference_timeout: float = param(0.5, 'wall time to wait for the reference of a step before '
-                                     'holding the last valid one (a stalled process or machine '
-                                     'does not count)', unit='s', low=0.001, high=60.0)
-    lost_reference_timeout: float = param(0.02, 'the wait per step while the reference is lost '
-                                          '(short, so the run goes on; long enough for a '
-                                          'restarted compensator to answer)', unit='s', low=0.0,
-                                          high=60.0)
+    reference_timeout: float = param(15.0, 'waiting for the reference of a step before holding '
+                                     'the last valid one (a stalled process or machine does not '
+                                     'count; longer than a node stopped for 10 s, which a '
+                                     'lockstep run rides out unchanged)', unit='s', low=0.001,
+                                     high=3600.0)
+    held_reference_timeout: float = param(0.02, 'the wait per step while the previous step was '
+                                          'held (short, so the run goes on; long enough for a '
+                                          'restarted compensator to answer)', unit='s',
+                                          low=0.0, high=60.0)
 
     def __post_init__(self):
         """Validate the options."""
@@ -99,7 +101,7 @@ class ControllerNode(NnrefNode):
                                                latest=not self.lockstep)
         lockstep = options.lockstep
         self.wait = ReferenceWait(self.lockstep, lockstep.reference_timeout,
-                                  lockstep.lost_reference_timeout)
+                                  lockstep.held_reference_timeout)
         self.watch_sensors(options.sensor_timeout, 'sensors_lost', 'not commanding', ERROR)
         self.join_steps(self._compute, jump=self._restart, required=self.wait.required)
         self.subscribe({JOINT_STATES: self._on_joint_state, WRENCH: self.on_wrench,
@@ -137,13 +139,23 @@ class ControllerNode(NnrefNode):
             # reference (_compute) may take it.
             self.join.retry(k)
         if reason is not None:
-            if reason not in self._logged_reasons:
-                self._logged_reasons.add(reason)
-                self.get_logger().warning(f'reference stamped step {k} rejected ({reason}); '
-                                          'further rejections are counted in /diagnostics')
+            self._reference_rejected(k, reason)
             return
         self._timing.reference(k, self.wall_now())
         self.join.offer(REFERENCE_TRAJECTORY, k, point)
+
+    def _reference_rejected(self, k, reason):
+        if reason not in self._logged_reasons:
+            self._logged_reasons.add(reason)
+            self.get_logger().warning(f'reference stamped step {k} rejected ({reason}); '
+                                      'further rejections are counted in /diagnostics')
+
+    def unread(self, topic, k):
+        """Judge a sample by its stamp (``NnrefNode.unread``); an old reference is 'stale'."""
+        if topic == REFERENCE_TRAJECTORY and self.join.behind(k):
+            self._reference_rejected(k, self.supervisor.guard.reject('stale'))
+            return True
+        return super().unread(topic, k)
 
     def _on_target(self, msg):
         k = self.step_of(msg.header.stamp)
@@ -205,7 +217,8 @@ class ControllerNode(NnrefNode):
         self.wait.answered()
 
     def _check_wait(self):
-        k = self.wait.due(self.wall_now(), self.last_step, self.supervisor.guard.lost)
+        guard = self.supervisor.guard
+        k = self.wait.due(self.wall_now(), self.last_step, guard.missed > 0 or guard.lost)
         if k is not None:
             self._timed_out = True
             try:

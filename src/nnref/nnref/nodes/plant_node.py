@@ -6,13 +6,23 @@ from rclpy.duration import Duration
 from rclpy.qos import qos_check_compatible, QoSCompatibility
 from rclpy.task import Future
 
+from nnref.bag.writer import leading_time
 from nnref.core.drive import BRAKED, Drive, DriveConfig
 from nnref.core.plant import Plant, PlantConfig
 from nnref.core.schema import check, param, section
 from nnref.core.timing import PeriodErrors
-from nnref.lockstep.plant import Cycles, Resend, Start
-from nnref.lockstep.topics import CLOCK, JOINT_COMMAND, JOINT_STATES, WRENCH
-from nnref.nodes.interface.messages import clock_msg, joint_state_msg, wrench_msg
+from nnref.lockstep.join import READ_BEHIND
+from nnref.lockstep.plant import Cycles, RecorderPace, Resend, Start
+from nnref.lockstep.topics import (
+    CLOCK,
+    JOINT_COMMAND,
+    JOINT_STATES,
+    RECORDER_PROGRESS,
+    REPLAY_DEPTH,
+    WRENCH,
+)
+from nnref.nodes.interface.messages import clock_msg, joint_state_msg, MESSAGE_TYPES, wrench_msg
+from nnref.nodes.interface.qos import reliable
 from nnref.nodes.runtime.main import run_node
 from nnref.nodes.runtime.node import ERROR, HEARD_PATIENCE, NnrefNode, timing_param, WARN
 from nnref.nodes.runtime.parameters import ConfigurationError
@@ -28,6 +38,9 @@ class PlantLockstep:
                                   high=3600.0)
     subscribers: tuple = param((), 'the nodes whose /joint_states subscriptions must be matched '
                                'before the first step (by node name)', item=str)
+    recorder_lead: int = param(0, "steps the plant may run ahead of the recorder's "
+                               '/recorder/progress (0: do not wait for a recorder)', low=0,
+                               high=REPLAY_DEPTH)
 
     def __post_init__(self):
         """Validate the options."""
@@ -92,6 +105,13 @@ class PlantNode(NnrefNode):
                 f'({self.config.period} s); 0.0 means run until stopped')
         self.start = Start(options.lockstep.subscribers, options.start_delay)
         self.resend = Resend(options.lockstep.resend_timeout)
+        self.pace = RecorderPace(options.lockstep.recorder_lead if self.lockstep else 0)
+        self._progress = None  # the recorder's /recorder/progress, when the plant waits for it
+        self._held_since = None  # lockstep: wall time since the next step waits for the recorder
+        if self.pace.lead:
+            self._progress = self.create_subscription(
+                MESSAGE_TYPES[RECORDER_PROGRESS], RECORDER_PROGRESS, self._on_progress,
+                reliable(10), raw=True)
         self.drive = Drive(options.drive)
         period = self.config.period
         self._progress_steps = int(round(options.progress_period / period))
@@ -203,6 +223,23 @@ class PlantNode(NnrefNode):
                            'a subscriber has not taken it yet (stopped?): waiting',
                            level=WARN)
 
+    def _publish_paced(self):
+        """Publish the next step unless the recorder is too far behind (``RecorderPace``)."""
+        recording = self._progress is not None and self._progress.get_publisher_count() > 0
+        if self.pace.may_publish(self.plant.step_index, recording):
+            self._held_since = None
+            self.clear_fault('recorder_behind')
+            self._publish_step()
+        elif self._held_since is None:
+            self._held_since = self.wall_now()
+
+    def _on_progress(self, data):
+        stamp = leading_time(data)
+        if stamp is not None:
+            self.pace.progress(self.steps.locate_ns(stamp[0] * 1_000_000_000 + stamp[1])[0])
+            if self._held_since is not None:
+                self._publish_paced()
+
     def _lockstep_watch(self):
         if self.done.done():
             return
@@ -213,7 +250,21 @@ class PlantNode(NnrefNode):
                 self.started_at = self.wall_now()
                 self._publish_step()
             return
-        self._check_resend()
+        if self._held_since is None:
+            self._check_resend()
+            return
+        self._publish_paced()  # the recorder may be gone
+        if self._held_since is not None and self.wall_now() - self._held_since > HEARD_PATIENCE:
+            self.set_fault('recorder_behind', f'step {self.plant.step_index} waits for the '
+                           f'recorder, which has written step {self.pace.written} (stopped?)',
+                           level=WARN)
+
+    def unread(self, topic, k):
+        """Judge a command by its stamp: in lockstep an old one is ignored unread."""
+        if self.lockstep and k < self.plant.step_index - READ_BEHIND:
+            self.count('commands_ignored')
+            return True
+        return False
 
     def _on_command(self, msg):
         k = self.step_of(msg.header.stamp)
@@ -223,11 +274,11 @@ class PlantNode(NnrefNode):
                 return
             self.clear_fault('command_timeout')
             self.plant.step(self._checked(msg))
+            self.resend.stop()
             if self._finished():
-                self.resend.stop()
                 self._finish()
             else:
-                self._publish_step()
+                self._publish_paced()
         else:
             self._command = self._checked(msg)
             self._command_step = k

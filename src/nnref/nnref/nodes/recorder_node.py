@@ -27,6 +27,7 @@ import importlib
 import os
 import time
 
+from builtin_interfaces.msg import Time
 from rclpy.clock import Clock
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.parameter import Parameter
@@ -34,9 +35,23 @@ from rclpy.task import Future
 
 from nnref.bag import definitions
 from nnref.bag.qos import to_yaml
-from nnref.bag.writer import BagWriteError, BagWriter, COMPRESSION, stamp_ns, valid_time_ns
+from nnref.bag.writer import (
+    BagWriteError,
+    BagWriter,
+    COMPRESSION,
+    leading_time,
+    stamp_ns,
+    valid_time_ns,
+)
 from nnref.core.schema import check, flat_values, param
-from nnref.lockstep.topics import DEFAULT_RECORDED_TOPICS, INTERFACE_TYPES, STEP_CLOCK
+from nnref.lockstep.plant import PROGRESS_EVERY
+from nnref.lockstep.topics import (
+    DEFAULT_RECORDED_TOPICS,
+    INTERFACE_TYPES,
+    RECORDER_PROGRESS,
+    STEP_CLOCK,
+)
+from nnref.nodes.interface.messages import clock_msg, MESSAGE_TYPES
 from nnref.nodes.interface.qos import describe_qos, reliable
 from nnref.nodes.runtime.main import run_node
 from nnref.nodes.runtime.node import ConfiguredNode
@@ -155,6 +170,15 @@ class RecorderNode(ConfiguredNode):
         self._discovery_timer = None
         if self._pending:
             self._discovery_timer = self.create_timer(0.5, self._discover, clock=wall)
+        self._progress = None
+        if STEP_CLOCK in topics:
+            # How far the bag is: a lockstep plant does not run more than its
+            # lockstep.recorder_lead steps ahead (a stopped recorder then loses nothing).
+            self._progress = self.create_publisher(MESSAGE_TYPES[RECORDER_PROGRESS],
+                                                   RECORDER_PROGRESS, reliable(1))
+            self._progress_msg = None
+            self._progress_stamp = Time()
+            self._states_written = 0
         if gated:
             # The lockstep plant starts once its /joint_states subscribers are there: so it
             # cannot start before this recorder hears every other publisher of the graph.
@@ -254,6 +278,20 @@ class RecorderNode(ConfiguredNode):
             self.writer.write(topic, data, log_time)
         except BagWriteError as error:
             self._fail(error)
+            return
+        if topic == STEP_CLOCK and self._progress is not None:
+            self._report_progress(data)
+
+    def _report_progress(self, data):
+        """Publish the stamp of a /joint_states just written, every ``PROGRESS_EVERY`` of them."""
+        self._states_written += 1
+        stamp = leading_time(data)
+        if stamp is None or (self._states_written - 1) % PROGRESS_EVERY:
+            return
+        written = self._progress_stamp
+        written.sec, written.nanosec = stamp
+        self._progress_msg = clock_msg(written, self._progress_msg)
+        self._progress.publish(self._progress_msg)
 
     def _bad_stamp(self, topic, log_time):
         count = self.bad_stamps.get(topic, 0)

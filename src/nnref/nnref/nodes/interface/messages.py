@@ -29,6 +29,7 @@ from nnref.lockstep.topics import (
     JOINT_COMMAND,
     JOINT_NAMES,
     JOINT_STATES,
+    RECORDER_PROGRESS,
     REFERENCE_TRAJECTORY,
     TARGET_WRENCH,
     WRENCH,
@@ -47,6 +48,7 @@ MESSAGE_TYPES = {
     JOINT_COMMAND: JointState,
     CORRECTION: Vector3Stamped,
     DIAGNOSTICS: DiagnosticArray,
+    RECORDER_PROGRESS: Clock,
 }
 """Topic -> message class (the classes ``topics.INTERFACE_TYPES`` names)."""
 
@@ -75,7 +77,10 @@ class StepClock:
 
     def locate(self, stamp):
         """Return (k, offset): the nearest step and how far the stamp is from it [ns]."""
-        ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        return self.locate_ns(stamp.sec * 1_000_000_000 + stamp.nanosec)
+
+    def locate_ns(self, ns):
+        """Return (k, offset) of a time in ns (see ``locate``)."""
         k = (ns + self._period_ns // 2) // self._period_ns
         return k, ns - k * self._period_ns
 

@@ -14,7 +14,14 @@ def reliable(depth):
 
 
 STEP_QOS = reliable(REPLAY_DEPTH)
-"""Every step topic (lockstep loses nothing: reliable, and deep enough for any backlog)."""
+"""Every step topic (reliable, and deep enough for any backlog of the graph's own)."""
+LOCKSTEP_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                                reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.VOLATILE)
+"""A lockstep node's step subscriptions: keep all. Reliable samples are never dropped from the
+subscriber's queue: with a foreign flood on an input, a keep-last queue pushed the plant's
+sample of a step out before the node read it (measured: a 5 s stall, 'command_timeout'); a full
+queue refuses new samples instead, and the plant's publisher delivers its sample again."""
 
 
 def describe_qos(profile):

@@ -14,7 +14,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 
+from nnref.bag.writer import leading_time
 from nnref.core.schema import param
 from nnref.lockstep.join import StepJoin
 from nnref.lockstep.sensors import SensorSequence
@@ -36,7 +38,7 @@ from nnref.nodes.interface.messages import (
     MESSAGE_TYPES,
     StepClock,
 )
-from nnref.nodes.interface.qos import STEP_QOS
+from nnref.nodes.interface.qos import LOCKSTEP_INPUT_QOS, STEP_QOS
 from nnref.nodes.runtime.parameters import declare_config, reject_unknown
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
@@ -230,20 +232,46 @@ class NnrefNode(ConfiguredNode):
     def subscribe(self, handlers):
         """Subscribe ``handlers[topic](msg)`` to every step topic this node subscribes to.
 
-        The step clock (/joint_states) comes last, once every other input has a publisher
-        (``when_heard``): when the plant starts, each input of this node is matched.
+        A sample is judged by its stamp first (``unread``): one that cannot matter any more is
+        not read (deserialized) at all. The step clock (/joint_states) comes last, once every
+        other input has a publisher (``when_heard``): when the plant starts, each input of this
+        node is matched.
         """
         if set(handlers) != set(self.endpoints.subscribes):
             raise ValueError(f'{self.get_name()} subscribes to {self.endpoints.subscribes}, '
                              f'handlers given for {tuple(handlers)}')
 
         def create(topic):
-            return self.create_subscription(MESSAGE_TYPES[topic], topic, handlers[topic],
-                                            STEP_QOS)
+            handler, msg_type = handlers[topic], MESSAGE_TYPES[topic]
+
+            def on_data(data):
+                stamp = leading_time(data)
+                if stamp is not None and self.unread(
+                        topic, self.steps.locate_ns(stamp[0] * 1_000_000_000 + stamp[1])[0]):
+                    return
+                handler(deserialize_message(data, msg_type))
+            qos = LOCKSTEP_INPUT_QOS if self.lockstep else STEP_QOS
+            return self.create_subscription(msg_type, topic, on_data, qos, raw=True)
         inputs = {topic: create(topic) for topic in self.endpoints.subscribes
                   if topic != STEP_CLOCK}
         if STEP_CLOCK in handlers:
             self.when_heard(inputs, lambda: create(STEP_CLOCK))
+
+    def unread(self, topic, k):
+        """Return True when a sample of ``topic`` stamped step k is judged by its stamp alone.
+
+        A joint state that is 'backward' whatever it holds is rejected as such; a sample of
+        another input more than ``lockstep.join.READ_BEHIND`` steps older than the last
+        answered step is ignored, as the join would (``StepJoin.behind``). Either way it is not
+        read: a flood of old samples costs its stamp. Subclasses extend.
+        """
+        if topic == STEP_CLOCK:
+            self.sequence.heard(self.wall_now())
+            if self.sequence.behind(k):
+                self.reject(JOINT_STATES, 'backward', k)
+                return True
+            return False
+        return self.join is not None and self.join.behind(k)
 
     def join_steps(self, compute, *, required=None, jump=None):
         """Create ``self.join``, the StepJoin of this node's subscriptions (see ``StepJoin``).
@@ -292,19 +320,18 @@ class NnrefNode(ConfiguredNode):
         """
         k = self.step_of(msg.header.stamp)
         sample, reason = joint_sample_from_msg(msg)
-        now = self.wall_now()
         if reason is None:
-            reason = self.sequence.problem(k, now, lambda: self.count_publishers(JOINT_STATES))
+            reason = self.sequence.problem(k, lambda: self.count_publishers(JOINT_STATES))
         if reason is not None:
             self.reject(JOINT_STATES, reason, k)
             return None
-        gap = self.sequence.accept(k, now)
+        gap = self.sequence.accept(k)
         if gap is not None:
             self.count('step_gaps')
             self.set_fault('step_gap', f'/joint_states jumped from step {gap[0]} to {k}: '
                            "a different 'period' in the plant, or lost steps", level=WARN)
         if self.silence is not None:
-            self.silence.heard(now)
+            self.silence.heard(self.wall_now())
             self.clear_fault(self._sensor_fault[0])
         return k, sample
 
