@@ -4,6 +4,7 @@ import os
 import pathlib
 import signal
 import subprocess
+import time
 
 import pytest
 
@@ -57,3 +58,61 @@ def test_scripts_reject_bad_options():
                                 timeout=60)
         assert result.returncode == 2, result.stderr
         assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+def _children(pgid, name):
+    """Return the pids of the processes of process group ``pgid`` that run node ``name``."""
+    found = []
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            if os.getpgid(int(entry)) != pgid:
+                continue
+            with open(f'/proc/{entry}/cmdline', 'rb') as f:
+                words = f.read().split(b'\0')
+        except (OSError, ProcessLookupError):
+            continue
+        if any(word.endswith(f'/lib/nnref/{name}'.encode()) for word in words):
+            found.append(int(entry))
+    return found
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(200)
+def test_a_node_that_dies_stops_the_cell_with_one_line(tmp_path):
+    """SIGKILL of the controller mid-run (lockstep): cell.sh stops everything, one error line.
+
+    A stopped node is waited for (the lockstep run rides it out); a dead one is not.
+    """
+    logs = tmp_path / 'logs'
+    cell = subprocess.Popen(['bash', str(ROOT / 'scripts' / 'cell.sh'), '--scenario', 'nominal',
+                             '--duration', '60', '--logs', str(logs)], cwd=ROOT,
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=dict(os.environ),
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while 'sim time 1.00 s' not in _read(logs / 'plant.log'):
+            assert time.monotonic() < deadline and cell.poll() is None, _read(logs / 'plant.log')
+            time.sleep(0.1)
+        controllers = _children(cell.pid, 'controller')
+        assert len(controllers) == 1, controllers
+        os.kill(controllers[0], signal.SIGKILL)
+        out, err = cell.communicate(timeout=60)
+    finally:
+        if cell.poll() is None:
+            os.killpg(cell.pid, signal.SIGKILL)
+            cell.wait(timeout=10)
+    assert cell.returncode == 1, out + err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('[cell] error: controller died'), err
+    assert not _children(cell.pid, 'plant'), 'the plant was left running'
+    print(lines[0])
+
+
+def _read(path):
+    try:
+        return path.read_text()
+    except FileNotFoundError:
+        return ''

@@ -1,4 +1,4 @@
-"""The core and the study runner are ROS-free: none of their modules imports rclpy or ROS."""
+"""The core, the step protocol and the study are ROS-free: none of their modules imports ROS."""
 
 import ast
 import importlib
@@ -11,7 +11,8 @@ ROS_MODULES = ('rclpy', 'rosidl', 'builtin_interfaces', 'std_msgs', 'geometry_ms
                'nnref.nodes')
 
 
-@pytest.mark.parametrize('package, at_least', [('nnref.core', 10), ('nnref.study', 8)])
+@pytest.mark.parametrize('package, at_least', [('nnref.core', 10), ('nnref.lockstep', 10),
+                                               ('nnref.study', 8)])
 def test_no_module_imports_ros(package, at_least):
     """Parse every module of the package and check its imports."""
     directory = pathlib.Path(importlib.import_module(package).__file__).parent

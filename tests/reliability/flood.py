@@ -17,38 +17,12 @@ import rclpy
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 
-from nnref.core.signals import ReferencePoint
-from nnref.lockstep.topics import (
-    CLOCK,
-    DESIRED_TRAJECTORY,
-    JOINT_COMMAND,
-    JOINT_STATES,
-    REFERENCE_TRAJECTORY,
-    TARGET_WRENCH,
-    WRENCH,
-)
-from nnref.nodes.interface.messages import (
-    clock_msg,
-    joint_command_msg,
-    joint_state_msg,
-    MESSAGE_TYPES,
-    StepClock,
-    target_wrench_msg,
-    trajectory_msg,
-    wrench_msg,
-)
+from nnref.bench.messaging_floor import sample_messages
+from nnref.nodes.interface.messages import MESSAGE_TYPES, StepClock
 from nnref.nodes.interface.qos import STEP_QOS
 
-STAMP = StepClock(0.005).stamp(0)
-MESSAGES = {
-    JOINT_STATES: lambda: joint_state_msg(STAMP, (0.1, 1.0), (0.0, 0.0), (0.0, 0.0)),
-    WRENCH: lambda: wrench_msg(STAMP, (20.0, 0.0)),
-    DESIRED_TRAJECTORY: lambda: trajectory_msg(STAMP, ReferencePoint(0.5, 0.0)),
-    REFERENCE_TRAJECTORY: lambda: trajectory_msg(STAMP, ReferencePoint(0.5, 0.0)),
-    TARGET_WRENCH: lambda: target_wrench_msg(STAMP, 20.0),
-    JOINT_COMMAND: lambda: joint_command_msg(STAMP, (0.0, 0.0)),
-    CLOCK: lambda: clock_msg(STAMP),
-}
+MESSAGES = sample_messages(StepClock(0.005).stamp(0))
+"""A message of step 0 for every step topic: stamped long before the flood starts."""
 
 
 def main():
@@ -61,7 +35,7 @@ def main():
     rclpy.init()
     node = Node('flood')
     publisher = node.create_publisher(MESSAGE_TYPES[ns.topic], ns.topic, STEP_QOS)
-    msg = serialize_message(MESSAGES[ns.topic]())  # published as CDR bytes: the fastest rclpy has
+    msg = serialize_message(MESSAGES[ns.topic])  # published as CDR bytes: the fastest rclpy has
     while ns.after:
         with open(ns.log) as f:
             if ns.after in f.read():

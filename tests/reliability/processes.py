@@ -1,5 +1,6 @@
 """Start nnref nodes as separate `ros2 run` processes and watch their logs (test helper)."""
 
+import contextlib
 import os
 import signal as signals
 import subprocess
@@ -26,6 +27,27 @@ def node_args(name, scenario, *extra, recorded=False, subscribers=()):
     run = graph(scenario, start=[name], record='bag' if recorded else None,
                 extra_subscribers=subscribers, directory=CONFIG).run(name)
     return ['ros2', 'run', 'nnref', name, *run.ros_args(), *extra]
+
+
+@contextlib.contextmanager
+def own_context(domain_id):
+    """Yield (context, executor): an rclpy context of the test's own on ``domain_id``.
+
+    The EventsExecutor is shut down and the context with it afterwards; the test destroys its
+    nodes before that.
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    executor = EventsExecutor(context=context)
+    try:
+        yield context, executor
+    finally:
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
 
 
 class Processes:

@@ -14,7 +14,7 @@ import sys
 
 import numpy as np
 from outage import step_of
-from processes import node_args
+from processes import node_args, own_context
 import pytest
 
 from nnref.core.scenarios import scenario
@@ -48,48 +48,48 @@ def run_cell(procs, topic=None, key=''):
     """Run the cell (with a flood on ``topic``); return (commands by step, run wall time, log)."""
     import time
 
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.experimental import EventsExecutor
-
-    context = Context()
-    rclpy.init(context=context, domain_id=procs.domain_id)
-    commands = Commands(context)
-    executor = EventsExecutor(context=context)
-    executor.add_node(commands.node)
-    try:
-        for name in CELL:
-            procs.start(name + key, node_args(name, 'compensated'))
-        deadline = time.monotonic() + 60.0
-        while commands.subscription.get_publisher_count() < 1:
-            assert time.monotonic() < deadline, procs.log('controller' + key)
-            executor.spin_once(timeout_sec=0.05)
-        plant = procs.start('plant' + key, node_args('plant', 'compensated', '-p',
-                                                     f'duration:={DURATION}'))
-        if topic is not None:
-            procs.start('flood' + key, [sys.executable, os.path.join(HERE, 'flood.py'), topic,
-                                        str(FLOOD), '--after', 'sim time 1.00 s', '--log',
-                                        plant.log])
-        while plant.poll() is None:
-            executor.spin_once(timeout_sec=0.01)
+    with own_context(procs.domain_id) as (context, executor):
+        commands = Commands(context)
+        executor.add_node(commands.node)
+        try:
+            plant = start_cell(procs, topic, key, executor, commands)
+            deadline = time.monotonic() + 5.0
+            while len(commands.tau) < N and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.01)
+            assert plant.returncode == 0, procs.log('plant' + key)
+            if topic is not None:
+                assert procs.wait('flood' + key, 30) == 0, procs.log('flood' + key)
             for name in CELL:
-                assert procs.procs[name + key].poll() is None, procs.log(name + key)
-        deadline = time.monotonic() + 5.0
-        while len(commands.tau) < N and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.01)
-        assert plant.returncode == 0, procs.log('plant' + key)
-        if topic is not None:
-            assert procs.wait('flood' + key, 30) == 0, procs.log('flood' + key)
-        for name in CELL:
-            assert procs.stop(name + key, signal.SIGINT) == 0, procs.log(name + key)
-    finally:
-        executor.shutdown()
-        commands.node.destroy_node()
-        rclpy.try_shutdown(context=context)
+                assert procs.stop(name + key, signal.SIGINT) == 0, procs.log(name + key)
+        finally:
+            commands.node.destroy_node()
     log = procs.log('plant' + key)
     times = {m.group(2): float(m.group(1)) for m in re.finditer(
         r'\[(\d+\.\d+)\] \[plant\]: (starting|finished)', log)}
     return commands.tau, times['finished'] - times['starting'], log
+
+
+def start_cell(procs, topic, key, executor, commands):
+    """Start the cell and the flood; spin until the plant exits; return the plant process."""
+    import time
+
+    for name in CELL:
+        procs.start(name + key, node_args(name, 'compensated'))
+    deadline = time.monotonic() + 60.0
+    while commands.subscription.get_publisher_count() < 1:
+        assert time.monotonic() < deadline, procs.log('controller' + key)
+        executor.spin_once(timeout_sec=0.05)
+    plant = procs.start('plant' + key, node_args('plant', 'compensated', '-p',
+                                                 f'duration:={DURATION}'))
+    if topic is not None:
+        procs.start('flood' + key, [sys.executable, os.path.join(HERE, 'flood.py'), topic,
+                                    str(FLOOD), '--after', 'sim time 1.00 s', '--log',
+                                    plant.log])
+    while plant.poll() is None:
+        executor.spin_once(timeout_sec=0.01)
+        for name in CELL:
+            assert procs.procs[name + key].poll() is None, procs.log(name + key)
+    return plant
 
 
 @pytest.mark.slow

@@ -105,7 +105,7 @@ class PlantNode(NnrefNode):
                 f'({self.config.period} s); 0.0 means run until stopped')
         self.start = Start(options.lockstep.subscribers, options.start_delay)
         self.resend = Resend(options.lockstep.resend_timeout)
-        self.pace = RecorderPace(options.lockstep.recorder_lead if self.lockstep else 0)
+        self.pace = RecorderPace(options.lockstep.recorder_lead)  # the spec sets it in lockstep
         self._progress = None  # the recorder's /recorder/progress, when the plant waits for it
         self._held_since = None  # lockstep: wall time since the next step waits for the recorder
         if self.pace.lead:
@@ -126,6 +126,7 @@ class PlantNode(NnrefNode):
         self._offered = None  # the QoS of the /joint_states publisher (_offered_qos)
         self._missing_logged = False
         self.started_at = None  # wall time [s] (wall_now) of the first published step
+        self.period_errors = None
         if self.lockstep:
             self.wall_timer(0.005, self._lockstep_watch)
         else:
@@ -192,7 +193,7 @@ class PlantNode(NnrefNode):
 
     def publish_diagnostics(self):
         """Publish health and counters; in real time also the tick period error [ms]."""
-        if not self.lockstep:
+        if self.period_errors is not None:  # real time
             stats = self.period_errors
             self.measurements.update({
                 'period_error_p50_ms': stats.percentile(50.0) * 1e3,
@@ -260,8 +261,12 @@ class PlantNode(NnrefNode):
                            level=WARN)
 
     def unread(self, topic, k):
-        """Judge a command by its stamp: in lockstep an old one is ignored unread."""
-        if self.lockstep and k < self.plant.step_index - READ_BEHIND:
+        """Judge a command by its stamp: one for a step long past is ignored unread.
+
+        (Lockstep takes only the command of the current step; real time the newest, but not
+        one ``READ_BEHIND`` steps old: a controller catching up on a backlog.)
+        """
+        if k < self.plant.step_index - READ_BEHIND:
             self.count('commands_ignored')
             return True
         return False
