@@ -2,6 +2,7 @@
 
 import os
 import pathlib
+import re
 import signal
 import subprocess
 import time
@@ -87,7 +88,7 @@ def test_a_node_that_dies_stops_the_cell_with_one_line(tmp_path):
     """
     logs = tmp_path / 'logs'
     cell = subprocess.Popen(['bash', str(ROOT / 'scripts' / 'cell.sh'), '--scenario', 'nominal',
-                             '--duration', '60', '--logs', str(logs)], cwd=ROOT,
+                             '--direct', '--duration', '60', '--logs', str(logs)], cwd=ROOT,
                             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=dict(os.environ),
                             start_new_session=True)
@@ -105,8 +106,11 @@ def test_a_node_that_dies_stops_the_cell_with_one_line(tmp_path):
             os.killpg(cell.pid, signal.SIGKILL)
             cell.wait(timeout=10)
     assert cell.returncode == 1, out + err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith('[cell] error: controller died'), err
+    # bash itself reports a background job ended by a signal ('line N: PID Killed ...').
+    lines = [line for line in err.strip().splitlines()
+             if not re.search(r'line \d+: +\d+ Killed', line)]
+    assert len(lines) == 1, err
+    assert lines[0].startswith('[cell] error: controller died: killed by signal 9'), err
     assert not _children(cell.pid, 'plant'), 'the plant was left running'
     print(lines[0])
 

@@ -180,7 +180,7 @@ nnref_wait_plant() {
       nnref_lose_optional "$dead" && continue
       log="${NNREF_LOGS[$(nnref_index "$dead")]}"
       NNREF_WAIT_DEAD="$dead"
-      NNREF_WAIT_ERROR="$dead died: $(nnref_error_line "$log") (log: $log)"
+      NNREF_WAIT_ERROR="$dead died: $(nnref_death "$(nnref_index "$dead")") (log: $log)"
       return 1
     fi
     if ((SECONDS - start > limit)); then
@@ -191,6 +191,18 @@ nnref_wait_plant() {
   done
   wait "$pid" || NNREF_PLANT_RC=$?
   return 0
+}
+
+# nnref_death INDEX: why the started process INDEX (it exited) died: 'killed by signal N'
+# when a signal ended it (it could say nothing), else its error line (nnref_error_line).
+nnref_death() {
+  local rc=0
+  wait "${NNREF_PIDS[$1]}" 2>/dev/null || rc=$?
+  if ((rc > 128)); then
+    echo "killed by signal $((rc - 128))"
+  else
+    nnref_error_line "${NNREF_LOGS[$1]}"
+  fi
 }
 
 # nnref_index NAME: the index of a started process, or nothing.
