@@ -27,8 +27,6 @@ from nnref.core.scenarios import SCENARIO_NAMES
 from nnref.core.signals import reference_tuple
 from nnref.core.simulation import SERIES, SimulationResult
 from nnref.lockstep.spec import graph, node_class, SpecError
-from nnref.nodes.interface.messages import MESSAGE_TYPES, reference_from_msg, StepClock
-from nnref.nodes.interface.qos import STEP_QOS
 from nnref.lockstep.topics import (
     CORRECTION,
     DESIRED_TRAJECTORY,
