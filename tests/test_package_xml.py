@@ -11,9 +11,14 @@ PACKAGE = ROOT / 'src' / 'nnref'
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'mcap': 'python3-mcap-pip',
                'mcap_ros2': 'python3-mcap-ros2-support-pip', 'distributed': 'python3-distributed',
-               'numba': 'python3-numba'}
+               'numba': 'python3-numba', 'gymnasium': 'python3-gymnasium-pip'}
 # Declared although no module imports it by name: the messages' own dependency.
 INDIRECT = {'std_msgs'}
+# The optional [rl] extra (requirements-rl.txt, PyPI names): imported by nnref/gym/sb3.py only,
+# not a dependency of the package, so not declared.
+OPTIONAL = {line.split('==')[0].strip().replace('-', '_')
+            for line in (ROOT / 'requirements-rl.txt').read_text().splitlines()
+            if line.strip() and not line.startswith('#')}
 
 
 def _imported_modules():
@@ -24,7 +29,8 @@ def _imported_modules():
                 names |= {a.name.split('.')[0] for a in node.names}
             elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
                 names.add(node.module.split('.')[0])
-    return {n for n in names if n != 'nnref' and n not in sys.stdlib_module_names}
+    return {n for n in names
+            if n != 'nnref' and n not in sys.stdlib_module_names and n not in OPTIONAL}
 
 
 def test_every_import_is_declared_and_every_declaration_used():

@@ -12,7 +12,8 @@
   <license>Apache-2.0</license>
 
   <!-- What the code imports (tests/test_package_xml.py checks it): ROS packages by name,
-       Python modules by rosdep key; the *-pip keys are PyPI packages (requirements.txt). -->
+       Python modules by rosdep key; the *-pip keys are PyPI packages (requirements.txt). The
+       optional [rl] extra (requirements-rl.txt: stable-baselines3, torch) is not declared. -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
@@ -30,6 +31,7 @@
   <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-numba</exec_depend>
+  <exec_depend>python3-gymnasium-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
