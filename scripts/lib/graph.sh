@@ -48,18 +48,25 @@ nnref_set_fifo() {
   done
 }
 
-# The graph's real-time priorities: the plant (the robot) first, then the sealed controller.
-NNREF_FIFO_GRAPH=(plant:80 controller:70 compensator:60 trajectory:60)
+# nnref_fifo_graph: set NNREF_FIFO_GRAPH to the graph's real-time priorities, NAME:PRIORITY
+# (the plant, the robot, first, then the sealed controller), as the graph spec gives them.
+NNREF_FIFO_GRAPH=()
+nnref_fifo_graph() {
+  mapfile -t NNREF_FIFO_GRAPH < <(python -m nnref.lockstep.spec priorities)
+}
 
 # nnref_realtime_fifo PLANT_LOG [NAME:PRIORITY...]: wait (at most 60 s) until the real-time
 # plant logging to PLANT_LOG publishes its handshake step, then nnref_set_fifo the entries
-# (default NNREF_FIFO_GRAPH). Start-up (imports, DDS discovery) thus runs on the default policy
+# (default: nnref_fifo_graph). Start-up (imports, DDS discovery) thus runs on the default policy
 # and competes fairly with the processes that stay there (the recorder). Fails when a process
 # died, the handshake never came or chrt was refused.
 nnref_realtime_fifo() {
   local log="$1" i
   shift
-  (($#)) || set -- "${NNREF_FIFO_GRAPH[@]}"
+  if ((!$#)); then
+    nnref_fifo_graph
+    set -- "${NNREF_FIFO_GRAPH[@]}"
+  fi
   for ((i = 0; i < 1200; i++)); do
     grep -q 'handshake:' "$log" 2>/dev/null && break
     nnref_check_alive >/dev/null || return 1
@@ -70,14 +77,14 @@ nnref_realtime_fifo() {
 }
 
 # nnref_graph_args FILE SPEC_OPTION...: write to FILE the nodes of the graph and their
-# arguments, as `python -m nnref.nodes.graph.spec launch SPEC_OPTION...` gives them (the one
+# arguments, as `python -m nnref.lockstep.spec launch SPEC_OPTION...` gives them (the one
 # place that knows which nodes run, their parameter files, remaps and start counts): per node
 # its name and its arguments, each ended by a NUL byte, the node by an empty field. Fails with
 # the spec's one-line error.
 nnref_graph_args() {
   local file="$1"
   shift
-  python -m nnref.nodes.graph.spec launch "$@" >"$file"
+  python -m nnref.lockstep.spec launch "$@" >"$file"
 }
 
 # Arguments given to the compensator after its own (e.g. -p method:=policy), by
@@ -88,7 +95,7 @@ NNREF_COMPENSATOR_ARGS=()
 # one a line.
 nnref_graph_nodes() {
   local words=() word start=1
-  mapfile -d '' -t words < <(python -m nnref.nodes.graph.spec launch "$@")
+  mapfile -d '' -t words < <(python -m nnref.lockstep.spec launch "$@")
   for word in "${words[@]}"; do
     ((start)) && printf '%s\n' "$word"
     start=0
@@ -173,7 +180,7 @@ nnref_wait_plant() {
       nnref_lose_optional "$dead" && continue
       log="${NNREF_LOGS[$(nnref_index "$dead")]}"
       NNREF_WAIT_DEAD="$dead"
-      NNREF_WAIT_ERROR="$dead died: $(nnref_error_line "$log") (log: $log)"
+      NNREF_WAIT_ERROR="$dead died: $(nnref_death "$(nnref_index "$dead")") (log: $log)"
       return 1
     fi
     if ((SECONDS - start > limit)); then
@@ -184,6 +191,18 @@ nnref_wait_plant() {
   done
   wait "$pid" || NNREF_PLANT_RC=$?
   return 0
+}
+
+# nnref_death INDEX: why the started process INDEX (it exited) died: 'killed by signal N'
+# when a signal ended it (it could say nothing), else its error line (nnref_error_line).
+nnref_death() {
+  local rc=0
+  wait "${NNREF_PIDS[$1]}" 2>/dev/null || rc=$?
+  if ((rc > 128)); then
+    echo "killed by signal $((rc - 128))"
+  else
+    nnref_error_line "${NNREF_LOGS[$1]}"
+  fi
 }
 
 # nnref_index NAME: the index of a started process, or nothing.
@@ -272,7 +291,7 @@ nnref_check_recording() {
     steps="$(awk '{print $2}' <<<"$finished")"
     ((steps == 0)) || period="$(awk -v n="$steps" '{printf "%.9g", $6 / n}' <<<"$finished")"
   fi
-  mapfile -t topics < <(python -m nnref.nodes.graph.spec steps "${NNREF_GRAPH_SPEC[@]}")
+  mapfile -t topics < <(python -m nnref.lockstep.spec steps "${NNREF_GRAPH_SPEC[@]}")
   python -m nnref.analysis.integrity "$bag" "${topics[@]}" --steps "$steps" --period "$period"
 }
 

@@ -1,11 +1,12 @@
 """Start nnref nodes as separate `ros2 run` processes and watch their logs (test helper)."""
 
+import contextlib
 import os
 import signal as signals
 import subprocess
 import time
 
-from nnref.nodes.graph.spec import graph
+from nnref.lockstep.spec import graph
 
 CONFIG = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..', 'config'))
 
@@ -16,15 +17,37 @@ def recorder_args(output, *extra, scenario='compensated'):
     return ['ros2', 'run', 'nnref', 'recorder', *run.ros_args(), *extra]
 
 
-def node_args(name, scenario, *extra):
+def node_args(name, scenario, *extra, recorded=False, subscribers=()):
     """Return the `ros2 run nnref <name>` command line of the scripts' graph, then ``extra``.
 
-    Without a compensator the trajectory is remapped; the plant's arguments count the
-    graph's subscribers without a recorder (a test that records says so in ``extra``: later
-    arguments win).
+    Without a compensator the trajectory is remapped; the plant waits for the /joint_states
+    subscriptions of the graph's nodes, of a recorder when ``recorded`` and of the nodes
+    named in ``subscribers`` (a test's own node).
     """
-    run = graph(scenario, start=[name], directory=CONFIG).run(name)
+    run = graph(scenario, start=[name], record='bag' if recorded else None,
+                extra_subscribers=subscribers, directory=CONFIG).run(name)
     return ['ros2', 'run', 'nnref', name, *run.ros_args(), *extra]
+
+
+@contextlib.contextmanager
+def own_context(domain_id):
+    """Yield (context, executor): an rclpy context of the test's own on ``domain_id``.
+
+    The EventsExecutor is shut down and the context with it afterwards; the test destroys its
+    nodes before that.
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    executor = EventsExecutor(context=context)
+    try:
+        yield context, executor
+    finally:
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
 
 
 class Processes:
@@ -98,6 +121,12 @@ class Processes:
         proc = self.procs[key]
         if proc.poll() is None:
             os.killpg(proc.pid, signum)
+
+    def fifo(self, key, priority):
+        """Move every thread of process ``key`` to SCHED_FIFO at ``priority``; False if refused."""
+        done = subprocess.run(['chrt', '-a', '-f', '-p', str(priority),
+                               str(self.procs[key].pid)], capture_output=True)
+        return done.returncode == 0
 
     def wait(self, key, timeout):
         """Wait for ``key`` to exit; return its status (fail on timeout)."""

@@ -30,8 +30,8 @@ def test_a_reference_lost_at_the_handshake_is_sent_again(procs):
     from rclpy.context import Context
     from sensor_msgs.msg import JointState
 
+    from nnref.lockstep.topics import JOINT_COMMAND
     from nnref.nodes.interface.qos import STEP_QOS
-    from nnref.nodes.interface.topics import JOINT_COMMAND
 
     context = Context()
     rclpy.init(context=context, domain_id=procs.domain_id)
@@ -42,7 +42,8 @@ def test_a_reference_lost_at_the_handshake_is_sent_again(procs):
         procs.start('compensator', node_args('compensator', 'compensated', *REALTIME))
         procs.start('plant', node_args(
             'plant', 'compensated', *REALTIME, '-p', 'duration:=1.0',
-            '-p', 'lockstep.wait_for_subscribers:=2', '-p', 'lockstep.resend_timeout:=1.0',
+            '-p', "lockstep.subscribers:=['trajectory','compensator']",
+            '-p', 'lockstep.resend_timeout:=1.0',
             '-p', 'start_delay:=0.5'))
         procs.wait_for('plant', 'handshake: step 0 published', 60,
                        also_alive=('trajectory', 'compensator'))

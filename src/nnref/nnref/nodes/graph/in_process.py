@@ -26,18 +26,19 @@ from nnref.core.model import TwoLinkArm
 from nnref.core.scenarios import SCENARIO_NAMES
 from nnref.core.signals import reference_tuple
 from nnref.core.simulation import SERIES, SimulationResult
-from nnref.nodes.graph.spec import graph, node_class, SpecError
-from nnref.nodes.interface.messages import MESSAGE_TYPES, reference_from_msg, StepClock
-from nnref.nodes.interface.qos import STEP_QOS
-from nnref.nodes.interface.topics import (
+from nnref.lockstep.spec import graph, node_class, SpecError
+from nnref.lockstep.topics import (
     CORRECTION,
     DESIRED_TRAJECTORY,
+    GRAPH_PROBE,
     JOINT_COMMAND,
     JOINT_STATES,
     REFERENCE_TRAJECTORY,
     TARGET_WRENCH,
     WRENCH,
 )
+from nnref.nodes.interface.messages import MESSAGE_TYPES, reference_from_msg, StepClock
+from nnref.nodes.interface.qos import STEP_QOS
 from nnref.nodes.runtime.main import frozen_heap, ros_error_line
 from nnref.nodes.runtime.param_files import check_params_files, declared_names
 from nnref.nodes.runtime.parameters import ConfigurationError
@@ -55,7 +56,7 @@ class Probe(Node):
 
     def __init__(self, period, **kwargs):
         """Subscribe to the interface topics."""
-        super().__init__('graph_probe', **kwargs)
+        super().__init__(GRAPH_PROBE, **kwargs)
         self.steps = StepClock(period)
         self.rows = {}
         for topic in RECORDED:
@@ -94,7 +95,8 @@ def run_graph(scenario='compensated', duration=5.0, param_files=None, executor='
     value, TimeoutError if the run does not finish within ``timeout`` wall seconds.
     """
     try:
-        spec = graph(scenario, compensator=compensator, extra_subscribers=int(record),
+        spec = graph(scenario, compensator=compensator,
+                     extra_subscribers=(GRAPH_PROBE,) if record else (),
                      processes=False, files=param_files)
     except SpecError as exc:
         raise ConfigurationError(str(exc)) from None
