@@ -15,6 +15,7 @@ import os
 import signal
 import sys
 import time
+import warnings
 
 RETRIES = 2
 CONNECT_TIMEOUT_S = 20
@@ -199,8 +200,12 @@ class DaskExecutor(SerialExecutor):
 
         results = {} if results is None else results
         keys = list(jobs)
-        futures = self.client.map(function, [jobs[k] for k in keys], key=keys,
-                                  retries=RETRIES)
+        with warnings.catch_warnings():
+            # The figures' jobs carry their series (10-20 MB in all, sent once): distributed's
+            # advice on large graphs is for data sent again and again, not for this.
+            warnings.filterwarnings('ignore', 'Sending large graph', UserWarning)
+            futures = self.client.map(function, [jobs[k] for k in keys], key=keys,
+                                      retries=RETRIES)
         suspects = []
         for future in as_completed(futures):
             if future.status != 'finished' and isinstance(future.exception(), KilledWorker):
