@@ -119,7 +119,7 @@ compensator:
       free_space_stiffness: 2500.0
     # contact space when the measured F_x exceeds it [N]
     contact_threshold: 0.5
-    # link lengths for the forward kinematics of the measured joints [m]
+    # link lengths [m]
     link_lengths: [0.4, 0.4]
     # control period (sampling time) [s]
     period: 0.005

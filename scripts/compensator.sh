@@ -5,9 +5,9 @@
 #   scripts/compensator.sh [--mode MODE] [--method LAW] [--policy FILE]
 #                          [--load STATE.json] [--save STATE.json] [--realtime]
 #
-# MODE: the compensator's 'mode' parameter; LAW: a compensator law (network, paper, pi, policy,
-# ... and installed plug-ins); the node refuses an unknown one, naming the choices. --policy FILE: the learned policy FILE (scripts/train.sh) as the law
-# (method policy). Runs in the foreground until Ctrl-C or SIGTERM (then it saves the law's state
+# MODE: the compensator's 'mode' parameter; LAW: a compensator law (repetitive, network, paper,
+# pi, policy, ... and installed plug-ins); the node refuses an unknown one, naming the choices.
+# --policy FILE: the learned policy FILE (scripts/train.sh) as the law (method policy). Runs in the foreground until Ctrl-C or SIGTERM (then it saves the law's state
 # if --save). On ROS_DOMAIN_ID (the cell's too): refused with one line when a compensator
 # already runs there.
 set -euo pipefail

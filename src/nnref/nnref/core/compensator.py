@@ -20,13 +20,13 @@ and loads what it learned the same way (``save_state``, ``load_state``).
 from dataclasses import make_dataclass
 import math
 
-from nnref.core.controller import ImpedanceGains
+from nnref.core.controller import ControllerConfig, ImpedanceGains
 from nnref.core.envelope import CorrectionEnvelope, DivergenceGuard, EnvelopeConfig, window_push
 from nnref.core.kernel import kernel
 from nnref.core.laws.base import CONTACT, FD, FX, K, Sample, T, VX, VY, X, Y
 from nnref.core.laws.registry import LAWS, sections
-from nnref.core.model import kinematics
-from nnref.core.schema import check, param, section
+from nnref.core.model import kinematics, TwoLinkParameters
+from nnref.core.schema import check, param, same_as, section
 from nnref.core.signals import reference_tuple, ReferencePoint
 from nnref.core.state_files import read_state, StateFileError, write_state
 from nnref.core.timing import period_param
@@ -148,10 +148,9 @@ CompensatorConfig = make_dataclass('CompensatorConfig', [
     *[(name, config, section(config, _first_line(config)))
       for name, config in sections().items()],
     ('gains', ImpedanceGains, section(ImpedanceGains, "the controller's published gains")),
-    ('contact_threshold', float, param(0.5, 'contact space when the measured F_x exceeds it',
-                                       unit='N', low=0.0, high=1e9)),
-    ('link_lengths', tuple, param((0.4, 0.4), 'link lengths for the forward kinematics of the '
-                                  'measured joints', unit='m', low=1e-3, high=10.0)),
+    # The sealed controller's published contact rule and the arm's kinematics, declared there.
+    ('contact_threshold', float, same_as(ControllerConfig, 'contact_threshold')),
+    ('link_lengths', tuple, same_as(TwoLinkParameters, 'link_lengths')),
     ('period', float, period_param()),
     ('envelope', EnvelopeConfig, section(EnvelopeConfig, 'correction envelope (read-only)')),
 ], frozen=True, namespace={'__post_init__': _check_compensator, '__doc__': _DOC})

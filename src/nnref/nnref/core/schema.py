@@ -71,6 +71,15 @@ def param(default, description, *, unit='', low=None, high=None, open_low=False,
     return field(default=default, metadata={SPEC: spec})
 
 
+def same_as(cls, name):
+    """Declare a leaf field as the leaf ``name`` of dataclass ``cls`` is declared: its default
+    and its ``Spec``, written once there (a value two configurations must both hold)."""
+    f = next((f for f in fields(cls) if f.name == name and spec_of(f)), None)
+    if f is None:
+        raise ValueError(f'{cls.__name__} has no leaf parameter {name!r}')
+    return field(default=f.default, metadata=f.metadata)
+
+
 def section(cls, description='', *, flatten=False):
     """Declare a nested configuration field (a dataclass with a default constructor).
 
