@@ -83,7 +83,9 @@ nnref_prepare
 NNREF_COMPENSATOR_ARGS=("${LAW_ARGS[@]}")
 if [[ -n "$SCENARIO" ]]; then
   nnref_check_scenario "$SCENARIO"
-  if ((${#LAW_ARGS[@]})) && grep -qxF -- "$SCENARIO" < <(python -m nnref.lockstep.spec scenarios --cells); then
+  # The whole list first: grep -q stops reading at a match (the writer then got EPIPE).
+  cells="$(python -m nnref.lockstep.spec scenarios --cells)"
+  if ((${#LAW_ARGS[@]})) && grep -qxF -- "$SCENARIO" <<<"$cells"; then
     fail "--method, --policy: '$SCENARIO' runs no compensator (e.g. compensated)"
   fi
   SCENARIOS=("$SCENARIO")

@@ -1,7 +1,7 @@
 """A foreign participant that floods one input of the graph (run as its own process).
 
-``python flood.py TOPIC SECONDS [--after TEXT --log FILE]`` publishes messages of the topic's
-interface type on TOPIC as fast as it can for SECONDS: reliable and keep_last(100) like the
+``python flood.py TOPIC SECONDS [--rate R] [--after TEXT --log FILE]`` publishes messages of
+the topic's interface type on TOPIC as fast as it can (at most R per second) for SECONDS: reliable and keep_last(100) like the
 graph's own publishers, as serialized bytes (the fastest way rclpy publishes; 170,000 per
 second with nobody listening). Each is a foreign sample the graph must reject or ignore
 (stamped step 0, long answered; a /clock at 0 s; a joint command of step 0). With ``--after``
@@ -29,6 +29,7 @@ def main():
     parser = argparse.ArgumentParser()
     parser.add_argument('topic', choices=sorted(MESSAGES))
     parser.add_argument('seconds', type=float)
+    parser.add_argument('--rate', type=float, default=float('inf'))
     parser.add_argument('--after')
     parser.add_argument('--log')
     ns = parser.parse_args()
@@ -47,6 +48,9 @@ def main():
         for _ in range(100):
             publisher.publish(msg)
         sent += 100
+        ahead = sent / ns.rate - (time.monotonic() - start)
+        if ahead > 0.0:
+            time.sleep(ahead)
     elapsed = time.monotonic() - start
     print(f'sent {sent} in {elapsed:.2f} s ({sent / elapsed:.0f} per second)', flush=True)
     node.destroy_node()

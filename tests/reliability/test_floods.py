@@ -1,10 +1,17 @@
 """A foreign flood on an input of a lockstep cell (issue 19 item 4), from a separate process.
 
 The cell (plant, controller, task, compensator) runs as separate `ros2 run` processes, like
-the scripts start it; ``flood.py`` publishes on one input of the graph as fast as it can, for
-3 s from 1 s of sim time: messages the graph rejects or ignores (stamped step 0, long
-answered). No step may time out (no 'command_timeout', no step re-published), every step is
-commanded and the torques equal the clean core run's.
+the scripts start it; ``flood.py`` publishes on one input of the graph as fast as it can, up
+to ``RATE`` per second, for 3 s from 1 s of sim time: messages the graph rejects or ignores
+(stamped step 0, long answered). No step may time out (no 'command_timeout', no step
+re-published), every step is commanded and the torques equal the clean core run's.
+
+``RATE`` is the issue's flood (20,000 per second). Without a ceiling the flood's rate is the
+machine's: on a fresh 2-core machine it reached 55,700 per second on
+/controller/reference_trajectory, above what a Python subscription takes (about 20 us a
+message, the flooder holding one of the two cores): the controller's queue then held step
+205's reference behind 3 s of flood, and the plant reported a command_timeout (README, fault
+table). The test would pass or fail with the machine's speed.
 """
 
 import os
@@ -23,25 +30,48 @@ from nnref.core.simulation import simulate
 DURATION = 8.0
 N = 1600
 FLOOD = 3.0
+RATE = 20000
 HERE = os.path.dirname(os.path.abspath(__file__))
 CELL = ('controller', 'trajectory', 'compensator')
 
 
 class Commands:
-    """A test node that notes every command of the cell, by step (the first one of a step)."""
+    """A test node that notes every command of the cell, by step (the first one of a step).
 
-    def __init__(self, context):
+    With the flood on /controller/joint_command itself it notes the torques the plant applied
+    instead (/joint_states effort of step k + 1: the command of step k): this observer is a
+    second reader of the flooded topic, and it lags; the controller's publisher (keep-last
+    100, like every step topic's) then no longer holds the commands it missed (the plant,
+    which waits for each one, had them all).
+    """
+
+    def __init__(self, context, flooded=None):
         from rclpy.node import Node
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
 
-        from nnref.lockstep.topics import JOINT_COMMAND
+        from nnref.lockstep.topics import JOINT_COMMAND, JOINT_STATES
+        from nnref.nodes.interface.qos import LOCKSTEP_INPUT_QOS
 
         self.node = Node('commands', context=context)
         self.tau = {}
-        self.subscription = self.node.create_subscription(
-            JointState, JOINT_COMMAND, lambda m: self.tau.setdefault(step_of(m), tuple(m.effort)),
-            QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
+        self.steps = N - 1 if flooded == JOINT_COMMAND else N  # the last: applied, not shown
+
+        def command(m):
+            self.tau.setdefault(step_of(m), tuple(m.effort))
+
+        def applied(m):
+            if step_of(m) > 0:
+                self.tau.setdefault(step_of(m) - 1, tuple(m.effort))
+        # Not a reader of the flooded topic at all: the flood would hold up the other one too.
+        topic, note = (JOINT_STATES, applied) if flooded == JOINT_COMMAND else (JOINT_COMMAND,
+                                                                                command)
+        self.node.create_subscription(JointState, topic, note, LOCKSTEP_INPUT_QOS)
+
+    def controller_up(self):
+        """Return True once the controller publishes its commands."""
+        from nnref.lockstep.topics import JOINT_COMMAND
+
+        return self.node.count_publishers(JOINT_COMMAND) >= 1
 
 
 def run_cell(procs, topic=None, key=''):
@@ -49,12 +79,12 @@ def run_cell(procs, topic=None, key=''):
     import time
 
     with own_context(procs.domain_id) as (context, executor):
-        commands = Commands(context)
+        commands = Commands(context, topic)
         executor.add_node(commands.node)
         try:
             plant = start_cell(procs, topic, key, executor, commands)
             deadline = time.monotonic() + 5.0
-            while len(commands.tau) < N and time.monotonic() < deadline:
+            while len(commands.tau) < commands.steps and time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=0.01)
             assert plant.returncode == 0, procs.log('plant' + key)
             if topic is not None:
@@ -76,15 +106,15 @@ def start_cell(procs, topic, key, executor, commands):
     for name in CELL:
         procs.start(name + key, node_args(name, 'compensated'))
     deadline = time.monotonic() + 60.0
-    while commands.subscription.get_publisher_count() < 1:
+    while not commands.controller_up():
         assert time.monotonic() < deadline, procs.log('controller' + key)
         executor.spin_once(timeout_sec=0.05)
     plant = procs.start('plant' + key, node_args('plant', 'compensated', '-p',
                                                  f'duration:={DURATION}'))
     if topic is not None:
         procs.start('flood' + key, [sys.executable, os.path.join(HERE, 'flood.py'), topic,
-                                    str(FLOOD), '--after', 'sim time 1.00 s', '--log',
-                                    plant.log])
+                                    str(FLOOD), '--rate', str(RATE), '--after',
+                                    'sim time 1.00 s', '--log', plant.log])
     while plant.poll() is None:
         executor.spin_once(timeout_sec=0.01)
         for name in CELL:
@@ -103,8 +133,10 @@ def test_a_flood_on_an_input_never_times_a_step_out(procs, topic):
     sent = procs.log('flood_flooded').strip().splitlines()[-1]
     _, clean, _ = run_cell(procs, None, '_clean')
     core = simulate(scenario('compensated'), DURATION)
-    assert sorted(tau) == list(range(N))
-    difference = float(np.max(np.abs(np.array([tau[k] for k in range(N)]) - core.tau)))
+    steps = N - 1 if topic == '/controller/joint_command' else N  # as Commands notes them
+    assert sorted(tau) == list(range(steps))
+    difference = float(np.max(np.abs(np.array([tau[k] for k in range(steps)])
+                                     - core.tau[:steps])))
     print(f'{topic}: flood {sent}; run {flooded:.2f} s flooded, {clean:.2f} s clean '
           f'({flooded / clean:.2f}x); max |tau - core| {difference:.1e} N m')
     assert 'command_timeout' not in log and 'steps_resent' not in log

@@ -18,12 +18,10 @@ import pytest
 
 from nnref.analysis.integrity import missing_steps
 from nnref.analysis.reader import read_bag
+from nnref.lockstep.spec import graph
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
 SCRIPTS = os.path.join(ROOT, 'scripts')
-STEP_TOPICS = ('/joint_states', '/ft_sensor/wrench', '/controller/reference_trajectory',
-               '/controller/target_wrench', '/controller/joint_command')
-"""The step topics of the direct (no compensator) cell, all started by cell.sh."""
 
 
 def _script(name, *args):
@@ -75,15 +73,16 @@ def _wait_for(path, text, timeout, proc):
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize('attempt', [1, 2])
 def test_a_recorder_stalled_mid_run_fails_the_cell_naming_the_missing_steps(tmp_path, attempt):
-    """The recorder SIGSTOPped for 4 s of a lockstep run: the bag lacks steps, cell.sh says so.
+    """The recorder SIGSTOPped for 4 s of a real-time run: the bag lacks steps, cell.sh says so.
 
-    The plant does not wait for the recorder; what the writers' histories (keep-last 100)
-    no longer hold when it resumes is lost (measured: 147 of 1000 steps). One line per step
-    topic names its first missing steps; exit 1; the run itself completed.
+    In real time the plant keeps the wall clock and does not wait for the recorder; what the
+    writers' histories (keep-last 100) no longer hold when it resumes is lost. One line per step
+    topic names its first missing steps; exit 1; the run itself completed. (In lockstep the
+    plant paces the recorder and nothing is lost: tests/reliability/test_frozen_nodes.py.)
     """
     bag, logs = tmp_path / 'cell.mcap', tmp_path / 'logs'
-    cell = _script('cell.sh', '--direct', '--scenario', 'nominal', '--duration', '5',
-                   '--record', bag, '--logs', logs)
+    cell = _script('cell.sh', '--direct', '--realtime', '--scenario', 'nominal', '--duration',
+                   '5', '--record', bag, '--logs', logs)
     try:
         _wait_for(logs / 'plant.log', 'starting:', 120, cell)
         time.sleep(0.5)
@@ -101,7 +100,10 @@ def test_a_recorder_stalled_mid_run_fails_the_cell_naming_the_missing_steps(tmp_
     assert status == 1, out + err
     assert '[cell] done: finished 1000 steps' in out, out + err
     assert 'Traceback' not in out + err
-    lacking = missing_steps(read_bag(str(bag)).messages, STEP_TOPICS, 1000, 0.005)
+    # The topics cell.sh checks: in real time only the plant's have a message every step.
+    topics = graph('nominal', timing='realtime', compensator=False, record=str(bag),
+                   overwrite=True).step_topics
+    lacking = missing_steps(read_bag(str(bag)).messages, topics, 1000, 0.005)
     assert lacking, 'the stall lost nothing: no missing step to report'
     errors = [line for line in err.splitlines() if line.startswith('[cell] error:')]
     expected = []

@@ -8,7 +8,6 @@ KeyboardInterrupt traceback.
 
 import os
 from pathlib import Path
-import resource
 import signal
 import subprocess
 import sys
@@ -17,10 +16,11 @@ import time
 import pytest
 from study_helpers import outputs, ROOT, study, TINY, write_spec
 
-SLOW = TINY.replace('duration: 1.0', 'duration: 10.0').replace('seeds: [1, 2]',
-                                                               'seeds: [1, 2, 3, 4]')
-"""TINY with 10 s runs and 4 seeds: 112 runs, about 15 s on two workers (long enough to be
-interrupted while it runs)."""
+SLOW = TINY.replace('duration: 1.0', 'duration: 150.0').replace('seeds: [1, 2]',
+                                                                'seeds: [1, 2, 3, 4]')
+"""TINY with 150 s runs and 4 seeds: 112 runs, 72 simulations of 30,000 steps, about 40 s of CPU
+on the fast path (long enough to be interrupted while it runs: with 10 s runs it ended within
+the second the tests waits before the signal)."""
 HUGE = """
 name: huge
 duration: 1.0
@@ -150,17 +150,15 @@ def test_a_study_above_the_run_cap_is_refused_at_once(tmp_path):
     """10,008,000 runs: one line, exit 2, in seconds, before any point is built."""
     spec = write_spec(tmp_path, HUGE)
     start = time.monotonic()
-    done = subprocess.run([sys.executable, '-m', 'nnref.study.cli', str(spec), '--serial',
-                           '--output', str(tmp_path / 'out')], cwd=ROOT, capture_output=True,
-                          text=True, timeout=60, stdin=subprocess.DEVNULL)
+    done, peak = _run_measured([sys.executable, '-m', 'nnref.study.cli', str(spec), '--serial',
+                                '--output', str(tmp_path / 'out')])
     took = time.monotonic() - start
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     assert done.returncode == 2, done.stderr
     assert done.stderr.strip() == (
         'study: error: the study has 10008000 runs, more than 100000 (--max-runs); the '
         "largest condition is conditions[0] 'grid': 1000000 points x 2 seeds x 5 runs")
     assert took < BOUND_S, took
-    assert peak < 400, f'peak RSS {peak:.0f} MiB'  # this test process's children so far
+    assert peak < 400, f'peak RSS {peak:.0f} MiB'  # of that process alone
     assert not (tmp_path / 'out').exists()
     small = subprocess.run(['bash', str(ROOT / 'scripts' / 'study.sh'),  # as the user types it
                             str(write_spec(tmp_path, TINY)), '--serial', '--max-runs', '55',
@@ -172,6 +170,22 @@ def test_a_study_above_the_run_cap_is_refused_at_once(tmp_path):
     only = study([write_spec(tmp_path, TINY), '--serial', '--max-runs', '55', '--only', 'base',
                   '--no-figures', '--output', tmp_path / 'only'])  # 8 runs: within the cap
     assert only.returncode == 0, only.stderr
+
+
+def _run_measured(command):
+    """Run ``command`` in the repository root; return (CompletedProcess, its peak RSS in MiB).
+
+    The RSS is that child's own (``os.wait4``), not RUSAGE_CHILDREN's largest child of this
+    whole pytest process (an earlier test's study, 594 MiB, failed the bound of this one).
+    """
+    proc = subprocess.Popen(command, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    out, err = proc.stdout.read(), proc.stderr.read()  # a few lines: no pipe fills up
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.stdout.close()
+    proc.stderr.close()
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return subprocess.CompletedProcess(command, proc.returncode, out, err), usage.ru_maxrss / 1024
 
 
 @pytest.mark.timeout(120)
