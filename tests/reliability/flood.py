@@ -1,12 +1,12 @@
 """A foreign participant that floods one input of the graph (run as its own process).
 
 ``python flood.py TOPIC SECONDS [--rate R] [--after TEXT --log FILE]`` publishes messages of
-the topic's interface type on TOPIC as fast as it can (at most R per second) for SECONDS: reliable and keep_last(100) like the
-graph's own publishers, as serialized bytes (the fastest way rclpy publishes; 170,000 per
-second with nobody listening). Each is a foreign sample the graph must reject or ignore
-(stamped step 0, long answered; a /clock at 0 s; a joint command of step 0). With ``--after``
-it starts once TEXT appears in the file ``--log`` (the plant's 'sim time 1.00 s', say). At the
-end it prints one line: 'sent N in S s (R per second)'.
+the topic's interface type on TOPIC as fast as it can (at most R per second) for SECONDS:
+reliable and keep_last(100) like the graph's own publishers, as serialized bytes (the fastest
+way rclpy publishes; 170,000 per second with nobody listening). Each is a foreign sample the
+graph must reject or ignore (stamped step 0, long answered; a /clock at 0 s; a joint command of
+step 0). With ``--after`` it starts once TEXT appears in the file ``--log`` (the plant's 'sim
+time 1.00 s', say). At the end it prints one line: 'sent N in S s (R per second)'.
 """
 
 import argparse

@@ -72,8 +72,10 @@ def param(default, description, *, unit='', low=None, high=None, open_low=False,
 
 
 def same_as(cls, name):
-    """Declare a leaf field as the leaf ``name`` of dataclass ``cls`` is declared: its default
-    and its ``Spec``, written once there (a value two configurations must both hold)."""
+    """Declare a leaf field as the leaf ``name`` of dataclass ``cls`` is declared.
+
+    Its default and its ``Spec`` are written once, there (a value two configurations hold).
+    """
     f = next((f for f in fields(cls) if f.name == name and spec_of(f)), None)
     if f is None:
         raise ValueError(f'{cls.__name__} has no leaf parameter {name!r}')
