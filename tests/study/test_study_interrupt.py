@@ -150,8 +150,8 @@ def test_a_study_above_the_run_cap_is_refused_at_once(tmp_path):
     """10,008,000 runs: one line, exit 2, in seconds, before any point is built."""
     spec = write_spec(tmp_path, HUGE)
     start = time.monotonic()
-    done, peak = _run_measured([sys.executable, '-m', 'nnref.study.cli', str(spec), '--serial',
-                                '--output', str(tmp_path / 'out')])
+    done, peak = _run_measured([str(spec), '--serial', '--output', str(tmp_path / 'out')],
+                               tmp_path)
     took = time.monotonic() - start
     assert done.returncode == 2, done.stderr
     assert done.stderr.strip() == (
@@ -172,20 +172,34 @@ def test_a_study_above_the_run_cap_is_refused_at_once(tmp_path):
     assert only.returncode == 0, only.stderr
 
 
-def _run_measured(command):
-    """Run ``command`` in the repository root; return (CompletedProcess, its peak RSS in MiB).
+MEASURED = """
+import atexit, os, runpy, sys
 
-    The RSS is that child's own (``os.wait4``), not RUSAGE_CHILDREN's largest child of this
-    whole pytest process (an earlier test's study, 594 MiB, failed the bound of this one).
-    """
-    proc = subprocess.Popen(command, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    out, err = proc.stdout.read(), proc.stderr.read()  # a few lines: no pipe fills up
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.stdout.close()
-    proc.stderr.close()
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    return subprocess.CompletedProcess(command, proc.returncode, out, err), usage.ru_maxrss / 1024
+
+def note():
+    with open('/proc/self/status') as f:
+        peak = next(line for line in f if line.startswith('VmHWM:')).split()[1]
+    with open(os.environ['NNREF_TEST_PEAK'], 'w') as f:
+        f.write(peak)
+
+
+atexit.register(note)
+sys.argv = ['nnref.study.cli', *sys.argv[1:]]
+runpy.run_module('nnref.study.cli', run_name='__main__', alter_sys=True)
+"""
+"""``python -c MEASURED ARGS`` runs the study command and writes its peak RSS [kB] to the file
+$NNREF_TEST_PEAK: VmHWM, the high-water mark of its own memory since its exec. (The rusage of
+a child, RUSAGE_CHILDREN or wait4, counts the memory of the pytest process it was forked from:
+593 MiB late in the suite, for a refusal that takes 38 MiB.)"""
+
+
+def _run_measured(args, directory):
+    """Run the study command with ``args``; return (CompletedProcess, its peak RSS in MiB)."""
+    path = directory / 'peak_kb'
+    done = subprocess.run([sys.executable, '-c', MEASURED, *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL,
+                          env=dict(os.environ, NNREF_TEST_PEAK=str(path)))
+    return done, int(path.read_text()) / 1024
 
 
 @pytest.mark.timeout(120)

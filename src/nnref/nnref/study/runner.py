@@ -71,6 +71,11 @@ def _clock(seconds):
     return f'{seconds // 60}:{seconds % 60:02d}'
 
 
+def quiet_distributed():
+    """Let distributed's loggers of this process say only what is critical (a worker's too)."""
+    logging.getLogger('distributed').setLevel(logging.CRITICAL)
+
+
 def default_workers():
     """Return the number of cores this process may use (one worker process per core)."""
     try:
@@ -178,7 +183,11 @@ class DaskExecutor(SerialExecutor):
         loggers say only what is critical from there on.
         """
         if exc and exc[0] is not None:
-            logging.getLogger('distributed').setLevel(logging.CRITICAL)
+            quiet_distributed()
+            if self.cluster is not None and self.client is not None:
+                # The embedded workers too: one whose heartbeat meets the closed scheduler
+                # logged 'Failed to communicate with scheduler' with a traceback (1 of 3).
+                self.client.run(quiet_distributed, on_error='ignore')
         if self.client is not None:
             self.client.close()
         if self.cluster is not None:
