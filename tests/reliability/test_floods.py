@@ -109,8 +109,10 @@ def start_cell(procs, topic, key, executor, commands):
     while not commands.controller_up():
         assert time.monotonic() < deadline, procs.log('controller' + key)
         executor.spin_once(timeout_sec=0.05)
+    # The plant waits for the observer by name when it reads /joint_states (as for a probe).
+    watching = ('commands',) if topic == '/controller/joint_command' else ()
     plant = procs.start('plant' + key, node_args('plant', 'compensated', '-p',
-                                                 f'duration:={DURATION}'))
+                                                 f'duration:={DURATION}', subscribers=watching))
     if topic is not None:
         procs.start('flood' + key, [sys.executable, os.path.join(HERE, 'flood.py'), topic,
                                     str(FLOOD), '--rate', str(RATE), '--after',
