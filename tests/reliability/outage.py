@@ -45,14 +45,27 @@ def check_resumed(bag, after):
     assert 'reference_lost' not in statuses(bag, 'controller')[-1][1].message
 
 
-def check_compensator_outage(bag, n, max_first_step):
+def restart_unrecorded(bag):
+    """Return True when the bag holds no correction of the restarted compensator.
+
+    The recorder did not match the new compensator's publishers for the rest of the run
+    (its corrections stop where the killed one's did), while the controller did.
+    """
+    phi_steps = recorded_steps(bag, '/compensator/correction')
+    return phi_steps == list(range(phi_steps[0], phi_steps[-1] + 1)) and (
+        'reference_lost' not in statuses(bag, 'controller')[-1][1].message)
+
+
+def check_compensator_outage(bag, n, max_first_step, restart_recorded=True):
     """Assert what a run of n steps with the compensator gone for a while recorded.
 
     The controller held the last reference, latched 'reference_lost' at most N_MISSED steps
     after the last reference, kept pressing on the wall without a spike; the recorder kept
     recording every step; the restarted compensator resumed and the fault cleared.
     max_first_step: the first recorded command may be this late (a recorder matched after the
-    plant started). Returns a one-line summary of what was measured.
+    plant started). restart_recorded False: the bag lacks the restarted compensator's
+    corrections (``restart_unrecorded``); everything else is asserted, its resumption on the
+    controller's status alone. Returns a one-line summary of what was measured.
     """
     assert not bag.truncated
     commands = bag.messages['/controller/joint_command']
@@ -65,7 +78,11 @@ def check_compensator_outage(bag, n, max_first_step):
     assert sorted(force)[-1] == n - 1 and max(force.values()) < FORCE_LIMIT
     phi_steps = recorded_steps(bag, '/compensator/correction')
     gap = [k for a, b in zip(phi_steps, phi_steps[1:]) for k in range(a + 1, b)]
-    assert phi_steps[0] <= max_first_step and phi_steps[-1] == n - 1 and len(gap) > N_MISSED
+    if restart_recorded:
+        assert phi_steps[-1] == n - 1 and len(gap) > N_MISSED
+    else:
+        gap = list(range(phi_steps[-1] + 1, n))
+    assert phi_steps[0] <= max_first_step
     last_before = gap[0] - 1
     final = counters(statuses(bag, 'controller')[-1][1])
     assert int(final['reference_lost_events']) == 1
@@ -83,7 +100,10 @@ def check_compensator_outage(bag, n, max_first_step):
     assert lost and lost[0][0] - last_before <= N_MISSED
     assert lost[0][1].level == 2  # ERROR
     # Restarted: compensation resumes (phi moves again) and the fault is cleared.
-    check_resumed(bag, first_after + 10)
+    if restart_recorded:
+        check_resumed(bag, first_after + 10)
+    else:
+        assert 'reference_lost' not in statuses(bag, 'controller')[-1][1].message
     return (f'compensator away for {held} steps (k = {last_before + 1}..{first_after - 1}), '
             f'reference_lost at k = {lost[0][0]} ({lost[0][0] - last_before} steps after the '
             f'last reference), force during the outage {min(during):.1f}..{max(during):.1f} N, '
