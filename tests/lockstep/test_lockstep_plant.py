@@ -59,14 +59,30 @@ def waits(resend, start, acked, subscribers, n=1000, period=0.005):
     return None
 
 
-def test_a_step_is_published_again_when_every_subscriber_has_it():
-    """The answer was lost (all subscribers acknowledged the step): re-publish it."""
+def test_a_step_is_published_again_when_every_subscriber_has_had_it_a_whole_wait():
+    """The answer was lost (every subscriber acknowledged, no command a wait later): resend."""
     resend = Resend(timeout=1.0)
     resend.published(0.0, 3)
     checks, verdict = waits(resend, 0.0, acked=True, subscribers=3)
+    assert verdict == 'answering' and checks == pytest.approx(1.0 / 0.005, abs=1)
+    checks, verdict = waits(resend, checks * 0.005, acked=True, subscribers=3)
     assert verdict == 'resend' and checks == pytest.approx(1.0 / 0.005, abs=1)
     # And again a timeout later.
-    assert waits(resend, 1.0, acked=True, subscribers=3)[1] == 'resend'
+    assert waits(resend, 2.0, acked=True, subscribers=3)[1] == 'resend'
+    # A new step starts over.
+    resend.published(3.0, 3)
+    assert waits(resend, 3.0, acked=True, subscribers=3)[1] == 'answering'
+
+
+def test_a_node_continued_just_before_the_verdict_is_given_time_to_answer():
+    """SIGCONT right before the wait ends: acknowledged at once, answered later: no resend."""
+    resend = Resend(timeout=1.0)
+    resend.published(0.0, 3)
+    assert waits(resend, 0.0, acked=False, subscribers=3)[1] == 'waiting'
+    assert waits(resend, 1.0, acked=True, subscribers=3)[1] == 'answering'
+    # It answered: the next step is published and waited for from the start.
+    resend.published(2.5, 3)
+    assert waits(resend, 2.5, acked=False, subscribers=3)[1] == 'waiting'
 
 
 def test_a_stopped_subscriber_is_waited_for_not_sent_the_step_again():

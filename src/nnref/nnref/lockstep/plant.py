@@ -7,12 +7,15 @@ subscriber could stand in for the recorder, and the run would go unrecorded.
 
 ``Resend``: a step without a command for ``timeout`` s of waiting is published again (same
 stamp; the other nodes answer it again, identically) when that can help: every subscriber has
-acknowledged it (the answer was lost: a queue overflowed, a restarted controller missed the
-task's answer) or a subscriber joined since it was published (a restarted node never saw it).
-A subscriber that has not acknowledged the step yet (a stopped process; a dead one until DDS
-drops it when its lease ends) gets it when it goes on: publishing it again would only repeat
-the step in every recording, so the plant reports and waits. In real time the same rule repeats
-the handshake step 0 until the loop has answered it.
+acknowledged it for a whole further ``timeout`` and still no command came (the answer was
+lost: a queue overflowed, a restarted controller missed the task's answer) or a subscriber
+joined since it was published (a restarted node never saw it). A subscriber that has not
+acknowledged the step yet (a stopped process; a dead one until DDS drops it when its lease
+ends) gets it when it goes on: publishing it again would only repeat the step in every
+recording, so the plant reports and waits. Acknowledged is not answered: a node continued
+after SIGSTOP acknowledges at once and answers when its Python has caught up (measured: 1.5 s
+on the loaded machine); a resend then repeated step 204 in every topic of the bag. In real
+time the same rule repeats the handshake step 0 until the loop has answered it.
 
 ``RecorderPace``: in lockstep the recorder is part of the loop: the plant does not publish a
 step more than ``lead`` steps ahead of the newest /joint_states the recorder reports written
@@ -82,29 +85,37 @@ class Resend:
         """Re-publish after ``timeout`` s of waiting for a command."""
         self.timeout = timeout
         self._wait = Wait(credit)
+        self._acknowledged = False  # every subscriber had the step at the last verdict
 
     def published(self, now, subscribers):
         """Note that the current step went out at ``now`` to ``subscribers`` (their count)."""
         self._wait.start(now, subscribers)
+        self._acknowledged = False
 
     def stop(self):
         """No command is awaited any more (the run ended)."""
         self._wait.stop()
 
     def check(self, now, acknowledged, subscribers):
-        """Return None, 'waiting' (report, do not publish) or 'resend'.
+        """Return None, 'waiting', 'answering' (report, do not publish) or 'resend'.
 
         acknowledged: a callable, True when every subscriber acknowledged the step (asked only
         once the wait is over); subscribers: how many /joint_states subscriptions are matched
-        now (more than at ``published``: one joined). 'waiting' and 'resend' start the wait
-        again.
+        now (more than at ``published``: one joined). 'waiting': a subscriber has not taken
+        the step; 'answering': every one has, for less than a whole wait; 'resend': every one
+        has had it for a whole wait, or one joined. Every verdict starts the wait again.
         """
         before = self._wait.what
         if not self._wait.check(now, self.timeout):
             return None
         joined = subscribers > before
         self._wait.start(now, subscribers if joined else before)
-        return 'resend' if joined or acknowledged() else 'waiting'
+        if joined:
+            return 'resend'
+        was, self._acknowledged = self._acknowledged, acknowledged()
+        if not self._acknowledged:
+            return 'waiting'
+        return 'resend' if was else 'answering'
 
 
 class RecorderPace:

@@ -219,6 +219,10 @@ class PlantNode(NnrefNode):
             self.set_fault('command_timeout', f'no command for step {k} within {timeout} s; '
                            're-publishing', level=WARN)
             self._publish_step()
+        elif verdict == 'answering':
+            self.set_fault('command_timeout', f'no command for step {k} within {timeout} s; '
+                           'every subscriber has it (catching up?): waiting once more before '
+                           're-publishing', level=WARN)
         else:
             self.set_fault('command_timeout', f'no command for step {k} within {timeout} s; '
                            'a subscriber has not taken it yet (stopped?): waiting',
