@@ -29,7 +29,7 @@ def _start(path, *extra):
         env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _publish(ros_context, process, count):
+def _publish(ros_context, process, count, repeat=1):
     from geometry_msgs.msg import WrenchStamped
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -48,8 +48,9 @@ def _publish(ros_context, process, count):
             msg = WrenchStamped()
             msg.header.stamp.nanosec = 5_000_000 * k
             msg.wrench.force.x = float(k)
-            publisher.publish(msg)
-            time.sleep(0.001)
+            for _ in range(repeat):
+                publisher.publish(msg)
+                time.sleep(0.001)
         time.sleep(0.5)  # delivery, then at least one flush period
     finally:
         node.destroy_node()
@@ -63,6 +64,21 @@ def _stop(process, signum):
         process.kill()
         pytest.fail('recorder did not exit after the signal')
     return process.returncode, err
+
+
+def test_a_step_published_again_is_written_once(ros_context, tmp_path):
+    """Every step message sent twice, identically (a re-published step): written once, counted."""
+    path = tmp_path / 'repeats.mcap'
+    process = _start(path)
+    _publish(ros_context, process, N_MESSAGES, repeat=2)
+    code, err = _stop(process, signal.SIGINT)
+    assert code == 0 and 'Traceback' not in err, err
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    counts = {summary.channels[c].topic: n
+              for c, n in summary.statistics.channel_message_counts.items()}
+    assert counts == {'/ft_sensor/wrench': N_MESSAGES}, counts
+    assert f'{N_MESSAGES} repeats of a step message not written' in err, err
 
 
 @pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGINT])

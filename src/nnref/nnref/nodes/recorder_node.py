@@ -6,6 +6,8 @@ message, with the QoS profiles its publishers offer as rosbag2 'offered_qos_prof
 With ``stamp_log_time`` (default) the log time of a message is its leading stamp
 (header.stamp, or the clock value of /clock): the sim time of its step. Messages without one,
 and all messages with ``stamp_log_time`` false, are logged with the wall-clock reception time.
+A step message received again with the same stamp and bytes (a step the plant published again,
+answered again identically) is written once and counted (``nnref.bag.repeats``).
 The recorder does not run on ROS time (``use_sim_time`` false): rclpy's time source dies on a
 /clock before 0 s, and a foreign one must not stop the recording.
 
@@ -35,6 +37,7 @@ from rclpy.task import Future
 
 from nnref.bag import definitions
 from nnref.bag.qos import to_yaml
+from nnref.bag.repeats import Repeats
 from nnref.bag.writer import (
     BagWriteError,
     BagWriter,
@@ -156,6 +159,7 @@ class RecorderNode(ConfiguredNode):
         self._types = {}
         self._subscriptions_by_topic = {}
         self._pending = []
+        self.repeats = Repeats()
         topics = self._requested = [_absolute(t) for t in self.config.topics]
         waits = [_absolute(t) for t in self.config.wait_for_topics]
         gated = waits and STEP_CLOCK in topics
@@ -266,8 +270,12 @@ class RecorderNode(ConfiguredNode):
     def _on_message(self, topic, type_name, stamped, data):
         if self.writer is None or self.writer.finished:
             return
-        log_time = stamp_ns(data) if self.config.stamp_log_time and stamped else None
-        if log_time is not None and not valid_time_ns(log_time):
+        stamp = stamp_ns(data) if stamped else None
+        valid = stamp is not None and valid_time_ns(stamp)
+        if valid and self.repeats.repeated(topic, stamp, data):
+            return
+        log_time = stamp if self.config.stamp_log_time else None
+        if log_time is not None and not valid:
             self._bad_stamp(topic, log_time)
             log_time = None
         if log_time is None:
@@ -318,6 +326,9 @@ class RecorderNode(ConfiguredNode):
         if self.bad_stamps:
             bad = '; logged with the reception time (stamp before 1970): ' + ', '.join(
                 f'{topic} {count}' for topic, count in sorted(self.bad_stamps.items()))
+        if self.repeats.count:
+            bad += (f'; {self.repeats.count} repeats of a step message not written (a step '
+                    'the plant published again)')
         self.get_logger().info(
             f'wrote {sum(counts.values())} messages to {self.path}: {per_topic}{bad}')
         return counts
