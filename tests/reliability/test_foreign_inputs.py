@@ -18,6 +18,10 @@ from outage import step_of, STEPS
 from processes import node_args
 import pytest
 
+FOREIGN_DELAY = 5.0
+"""s the plant waits once its subscribers are there: DDS discovery of the foreign node by
+every cell node (measured up to 2 s behind the others on the loaded machine)."""
+
 DURATION = 2.0
 N = 400
 CLOCKS = 5
@@ -205,7 +209,13 @@ def test_foreign_sensor_reference_and_clock_messages_are_rejected(procs):
         while not foreign.matched():
             assert time.monotonic() < deadline, procs.log('controller')
             executor.spin_once(timeout_sec=0.05)
+        # Matching is one-sided: this node's publishers matched every node's reader, but a
+        # reader that did not know them yet ignored what they sent (a fresh clone's run: the
+        # compensator learned of them 1.5 s after the plant started and rejected none of the
+        # foreign messages). No node's view of them can be watched before the plant
+        # publishes, so the plant waits FOREIGN_DELAY more after its start condition.
         procs.start('plant', node_args('plant', 'compensated', '-p', f'duration:={DURATION}',
+                                       '-p', f'start_delay:={FOREIGN_DELAY}',
                                        subscribers=('foreign',)))
         while procs.procs['plant'].poll() is None:
             executor.spin_once(timeout_sec=0.01)
