@@ -70,6 +70,14 @@ class PlantOptions:
 NO_WAIT = Duration(nanoseconds=0)
 
 
+RESEND_VERDICTS = {
+    'resend': 're-publishing',
+    'answering': 'every subscriber has it (catching up?): waiting once more before re-publishing',
+    'waiting': 'a subscriber has not taken it yet (stopped?): waiting',
+}
+"""What the plant reports for each verdict of ``lockstep.plant.Resend`` (command_timeout)."""
+
+
 class PlantNode(NnrefNode):
     """Publishes /clock, /joint_states and /ft_sensor/wrench; applies /controller/joint_command.
 
@@ -216,17 +224,10 @@ class PlantNode(NnrefNode):
         k, timeout = self.plant.step_index, self.resend.timeout
         if verdict == 'resend':
             self.count('steps_resent')
-            self.set_fault('command_timeout', f'no command for step {k} within {timeout} s; '
-                           're-publishing', level=WARN)
+        self.set_fault('command_timeout', f'no command for step {k} within {timeout} s; '
+                       f'{RESEND_VERDICTS[verdict]}', level=WARN)
+        if verdict == 'resend':
             self._publish_step()
-        elif verdict == 'answering':
-            self.set_fault('command_timeout', f'no command for step {k} within {timeout} s; '
-                           'every subscriber has it (catching up?): waiting once more before '
-                           're-publishing', level=WARN)
-        else:
-            self.set_fault('command_timeout', f'no command for step {k} within {timeout} s; '
-                           'a subscriber has not taken it yet (stopped?): waiting',
-                           level=WARN)
 
     def _publish_paced(self):
         """Publish the next step unless the recorder is too far behind (``RecorderPace``)."""
