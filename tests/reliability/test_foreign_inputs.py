@@ -7,6 +7,16 @@ ahead; wrenches in the tool frame, NaN or 1e30 N; a reference stamped 15 steps a
 task (the rate-limit bypass); /clock at -100 s and 10^6 s. Each is rejected before it can
 replace the plant's sample (or the compensator's reference) of its step, counted by reason in
 /diagnostics, the second publishers are reported, and the torques are the clean core run's.
+
+Each verdict depends on where a node's sequence of steps is when the foreign message arrives
+(a sample stamped k + 1 continues a sequence at k and is 'future' to one still at k - 1), so
+the foreign node fixes that place: it injects the faults of step k once the command of step k
+came (every cell node accepted step k: the command needs the reference, the reference the
+task's answer), and the plant runs at most one step ahead of the foreign node's
+/recorder/progress (``lockstep.recorder_lead`` 1), which it publishes after its faults: no
+node has step k + 1 before the faults of step k were sent. (A fresh clone's CI run triggered
+them on /joint_states k: the task had not taken step k yet and counted the swapped-name sample
+of step k + 1 'future'.)
 """
 
 import math
@@ -43,10 +53,11 @@ class _Foreign:
             CLOCK,
             JOINT_COMMAND,
             JOINT_STATES,
+            RECORDER_PROGRESS,
             REFERENCE_TRAJECTORY,
             WRENCH,
         )
-        from nnref.nodes.interface.qos import STEP_QOS
+        from nnref.nodes.interface.qos import reliable, STEP_QOS
 
         self.core = core
         self.node = Node('foreign', context=context)
@@ -55,12 +66,14 @@ class _Foreign:
         self.ref_pub = self.node.create_publisher(MultiDOFJointTrajectory, REFERENCE_TRAJECTORY,
                                                   STEP_QOS)
         self.clock_pub = self.node.create_publisher(Clock, CLOCK, 10)
+        self.progress_pub = self.node.create_publisher(Clock, RECORDER_PROGRESS, reliable(1))
+        self.paced = []  # per command: did the plant subscribe to the progress (pace the run)
         deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
         self.tau = {}
-        self.command_sub = self.node.create_subscription(
-            JointState, JOINT_COMMAND, lambda m: self.tau.setdefault(step_of(m), tuple(m.effort)),
-            deep)
-        self.node.create_subscription(JointState, JOINT_STATES, self._on_step, deep)
+        self.command_sub = self.node.create_subscription(JointState, JOINT_COMMAND,
+                                                         self._on_command, deep)
+        # Read by no one: the plant's start condition names this node's /joint_states reader.
+        self.node.create_subscription(JointState, JOINT_STATES, lambda msg: None, deep)
         self.status = {}
         self.seen_levels = {}
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)
@@ -91,15 +104,20 @@ class _Foreign:
                 and self.js_pub.get_subscription_count() >= 3
                 and self.command_sub.get_publisher_count() >= 1)
 
-    def _on_step(self, msg):
-        if msg.name and msg.name[0] != 'joint1':
-            return  # our own
+    def _on_command(self, msg):
+        """Step k's command: inject the faults of step k, then let the plant take k + 1."""
+        from rosgraph_msgs.msg import Clock
+
         k = step_of(msg)
-        if k in self.done or k not in self.faults:
-            return
+        self.tau.setdefault(k, tuple(msg.effort))
+        if k not in self.done and k in self.faults:
+            self.faults[k](k)
+            self.injected.append(k)
         self.done.add(k)
-        self.faults[k](k)
-        self.injected.append(k)
+        self.paced.append(self.progress_pub.get_subscription_count() >= 1)
+        progress = Clock()
+        progress.clock = STEPS.stamp(k)
+        self.progress_pub.publish(progress)
 
     # --- joint states (items 1, 3, 4) -----------------------------------------------------
 
@@ -216,6 +234,7 @@ def test_foreign_sensor_reference_and_clock_messages_are_rejected(procs):
         # publishes, so the plant waits FOREIGN_DELAY more after its start condition.
         procs.start('plant', node_args('plant', 'compensated', '-p', f'duration:={DURATION}',
                                        '-p', f'start_delay:={FOREIGN_DELAY}',
+                                       '-p', 'lockstep.recorder_lead:=1',
                                        subscribers=('foreign',)))
         while procs.procs['plant'].poll() is None:
             executor.spin_once(timeout_sec=0.01)
@@ -234,6 +253,7 @@ def test_foreign_sensor_reference_and_clock_messages_are_rejected(procs):
     for key in procs.procs:
         assert 'Traceback' not in procs.log(key), procs.log(key)
     assert sorted(foreign.injected) == sorted(foreign.faults)
+    assert all(foreign.paced), 'the plant did not read the foreign /recorder/progress'
     assert 'finished 400 steps' in procs.log('plant')
     # Nothing lost, no stall (no step re-published), the clean core run's torques.
     assert sorted(foreign.tau) == list(range(N))
