@@ -56,10 +56,13 @@ nnref_fifo_graph() {
 }
 
 # nnref_realtime_fifo PLANT_LOG [NAME:PRIORITY...]: wait (at most 60 s) until the real-time
-# plant logging to PLANT_LOG publishes its handshake step, then nnref_set_fifo the entries
-# (default: nnref_fifo_graph). Start-up (imports, DDS discovery) thus runs on the default policy
-# and competes fairly with the processes that stay there (the recorder). Fails when a process
-# died, the handshake never came or chrt was refused.
+# plant logging to PLANT_LOG has its subscribers (its 'ready:' line, lockstep.plant.READY_MARK:
+# step 0 follows after its start_delay, 1 s for separate processes), then nnref_set_fifo the
+# entries (default: nnref_fifo_graph). Start-up (imports, DDS discovery) thus runs on the
+# default policy and competes fairly with the processes that stay there (the recorder), and the
+# first timed cycle already runs on SCHED_FIFO (moving five processes during it missed its
+# command). Warns when the handshake ('handshake:') came before the move was complete. Fails
+# when a process died, the plant never got ready or chrt was refused.
 nnref_realtime_fifo() {
   local log="$1" i
   shift
@@ -68,12 +71,16 @@ nnref_realtime_fifo() {
     set -- "${NNREF_FIFO_GRAPH[@]}"
   fi
   for ((i = 0; i < 1200; i++)); do
-    grep -q 'handshake:' "$log" 2>/dev/null && break
+    grep -q 'ready:' "$log" 2>/dev/null && break
     nnref_check_alive >/dev/null || return 1
     sleep 0.05
   done
-  grep -q 'handshake:' "$log" 2>/dev/null || return 1
-  nnref_set_fifo "$@"
+  grep -q 'ready:' "$log" 2>/dev/null || return 1
+  nnref_set_fifo "$@" || return 1
+  if grep -q 'handshake:' "$log" 2>/dev/null; then
+    echo "[$NNREF_SCRIPT] warning: the plant published its handshake step before the graph" \
+      'was on SCHED_FIFO: its first cycles ran on the default policy' >&2
+  fi
 }
 
 # nnref_graph_args FILE SPEC_OPTION...: write to FILE the nodes of the graph and their

@@ -41,6 +41,8 @@ def test_quick_bench_writes_every_stage_and_the_bench_line(tmp_path):
                             stdin=subprocess.DEVNULL, capture_output=True, text=True,
                             timeout=400, env=env)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    # Under SCHED_FIFO (root) the graph is moved in the plant's 1 s start delay, before step 0.
+    assert 'before the graph was on SCHED_FIFO' not in result.stderr, result.stderr[-3000:]
     last = result.stdout.strip().splitlines()[-1]
     assert report.BENCH_LINE.match(last), last
     values = dict(item.split('=') for item in last.split()[1:])

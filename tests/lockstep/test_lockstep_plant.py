@@ -43,11 +43,14 @@ def test_a_name_given_twice_needs_two_subscriptions():
 def test_the_start_delay_runs_from_the_moment_everyone_is_there():
     start = Start(NEEDED, delay=1.0)
     names = list(NEEDED)
+    assert not start.ready(9.0, names[:2], 2, 1) and start.since is None
     assert not start.ready(10.0, names, 3, 1)
+    assert start.since == 10.0  # the plant logs READY_MARK: the scripts set SCHED_FIFO now
     assert not start.ready(10.9, names, 3, 1)
     assert not start.ready(11.0, names[:2], 2, 1)  # one went away: the delay starts again
+    assert start.since is None
     assert not start.ready(11.5, names, 3, 1)
-    assert start.ready(12.5, names, 3, 1)
+    assert start.ready(12.5, names, 3, 1) and start.since == 11.5
 
 
 def waits(resend, start, acked, subscribers, n=1000, period=0.005):

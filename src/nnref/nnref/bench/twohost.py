@@ -5,12 +5,12 @@
 ``nnref.bench.hosts``: own loopback, own /dev/shm, Fast DDS on UDPv4, multicast discovery on
 the link) and runs ``scripts/cell.sh --record`` on host A and ``scripts/compensator.sh`` on
 host B twice: in lockstep for S sim seconds and in real time for S wall seconds (``--fifo``:
-the nodes under SCHED_FIFO at these priorities once the real-time plant's handshake is out,
-as the bench does on one host). It writes per run the bytes that crossed the link (each way,
-per step), the controller's reference timing (``ReferenceTiming``: latency of the reference
-after the sensor data of its step, age at first use; p50 / p99 / max on its own clock, as it
-logs them at shutdown), the
-plant's counters, and for lockstep the speed and the largest torque difference to the core.
+the nodes under SCHED_FIFO at these priorities once the real-time plant has its subscribers,
+before step 0, as the bench does on one host). It writes per run the bytes that crossed the
+link (each way, per step), the controller's reference timing (``ReferenceTiming``: latency of
+the reference after the sensor data of its step, age at first use; p50 / p99 / max on its own
+clock, as it logs them at shutdown), the plant's counters, and for lockstep the speed and the
+largest torque difference to the core.
 Where two hosts cannot be made (not root, no ``ip``), it writes ``{"skipped": reason}`` and
 exits 0: ``nnref.bench.report`` says why.
 """
@@ -25,6 +25,7 @@ import time
 
 from nnref.bench.hosts import TwoHosts, unavailable
 from nnref.bench.process_bench import last_counters, plant_span, reference_timing_logged
+from nnref.lockstep.plant import HANDSHAKE_MARK, READY_MARK
 
 # The repository (scripts/env.sh exports it; the workspace build links back to src/).
 ROOT = os.environ.get('NNREF_ROOT') or os.path.abspath(
@@ -61,10 +62,17 @@ def _stop(proc, timeout=20.0):
         return None
 
 
+def _has_text(path, text):
+    if not os.path.exists(path):
+        return False
+    with open(path, encoding='utf-8', errors='replace') as f:
+        return text in f.read()
+
+
 def _wait_text(path, text, timeout, procs):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if os.path.exists(path) and text in open(path, encoding='utf-8', errors='replace').read():
+        if _has_text(path, text):
             return True
         if any(p.poll() is not None for p in procs):
             return False
@@ -104,10 +112,14 @@ def run(hosts, directory, duration, realtime, domain_id, fifo=None):
     sched = 'SCHED_OTHER'
     try:
         if realtime and fifo:
-            if not _wait_text(os.path.join(logs, 'plant.log'), 'handshake:', 150,
-                              (cell, comp)):
-                raise RuntimeError(f'{mode}: no real-time handshake (logs in {logs})')
-            sched = _set_fifo(hosts, fifo)
+            plant_log = os.path.join(logs, 'plant.log')
+            if not _wait_text(plant_log, READY_MARK, 150, (cell, comp)):
+                raise RuntimeError(f'{mode}: the real-time plant never had its subscribers '
+                                   f'(logs in {logs})')
+            sched = _set_fifo(hosts, fifo)  # before step 0, as scripts/lib/graph.sh does
+            if _has_text(plant_log, HANDSHAKE_MARK):
+                sched += ' (set after the handshake)'
+
         rc = cell.wait(timeout=240 + 20 * duration)
     except subprocess.TimeoutExpired:
         rc = None

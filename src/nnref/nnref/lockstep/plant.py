@@ -40,16 +40,24 @@ RESEND_CREDIT = 0.05
 """s of waiting one resend check may count (the checks run every 5 ms)."""
 LATE_CYCLE = 1e-3
 """A real-time tick more than this off its period [s] is late."""
+READY_MARK = 'ready:'
+"""Starts the plant's log line when ``Start``'s condition first holds (its delay begins): the
+scripts move a real-time graph to SCHED_FIFO then, before step 0 (scripts/lib/graph.sh)."""
+HANDSHAKE_MARK = 'handshake:'
+"""Starts the real-time plant's log line when it publishes the handshake step 0."""
 
 
 class Start:
     """Whether the plant may take its first step (see the module docstring)."""
 
     def __init__(self, subscribers, delay):
-        """Wait for the /joint_states subscribers named ``subscribers``, then ``delay`` s."""
+        """Wait for the /joint_states subscribers named ``subscribers``, then ``delay`` s.
+
+        ``since``: the time the start condition has held since (None: it does not hold).
+        """
         self.subscribers = tuple(subscribers)
         self.delay = delay
-        self._since = None
+        self.since = None
 
     def missing(self, names):
         """Return the needed subscribers not among ``names`` (a name given twice needs two)."""
@@ -71,11 +79,11 @@ class Start:
         of commands.
         """
         if self.missing(names) or matched < len(names) or commanders < 1:
-            self._since = None
+            self.since = None
             return False
-        if self._since is None:
-            self._since = now
-        return now - self._since >= self.delay
+        if self.since is None:
+            self.since = now
+        return now - self.since >= self.delay
 
 
 class Resend:

@@ -12,7 +12,14 @@ from nnref.core.plant import Plant, PlantConfig
 from nnref.core.schema import check, param, section
 from nnref.core.timing import PeriodErrors
 from nnref.lockstep.join import READ_BEHIND
-from nnref.lockstep.plant import Cycles, RecorderPace, Resend, Start
+from nnref.lockstep.plant import (
+    Cycles,
+    HANDSHAKE_MARK,
+    READY_MARK,
+    RecorderPace,
+    Resend,
+    Start,
+)
 from nnref.lockstep.topics import (
     CLOCK,
     JOINT_COMMAND,
@@ -133,6 +140,7 @@ class PlantNode(NnrefNode):
         self._created = self.wall_now()
         self._offered = None  # the QoS of the /joint_states publisher (_offered_qos)
         self._missing_logged = False
+        self._ready_logged = False
         self.started_at = None  # wall time [s] (wall_now) of the first published step
         self.period_errors = None
         if self.lockstep:
@@ -158,6 +166,10 @@ class PlantNode(NnrefNode):
                      != QoSCompatibility.ERROR]
         now = self.wall_now()
         ready = self.start.ready(now, names, matched, self.count_publishers(JOINT_COMMAND))
+        if self.start.since is not None and not self._ready_logged:
+            self._ready_logged = True  # the scripts' moment to set SCHED_FIFO (graph.sh)
+            self.get_logger().info(f'{READY_MARK} the subscribers are there, step 0 in '
+                                   f'{self.start.delay:g} s')
         missing = self.start.missing(names)
         if (missing and not self._missing_logged
                 and now - self._created > HEARD_PATIENCE):
@@ -310,7 +322,8 @@ class PlantNode(NnrefNode):
         if not self._started:
             self._started = self._ready()
             if self._started:
-                self.get_logger().info('handshake: step 0 published, waiting for its command')
+                self.get_logger().info(f'{HANDSHAKE_MARK} step 0 published, '
+                                       'waiting for its command')
                 self.started_at = self.wall_now()
                 self._publish_step()
             return
