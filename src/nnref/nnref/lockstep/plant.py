@@ -18,8 +18,9 @@ on the loaded machine); a resend then repeated step 204 in every topic of the ba
 time the same rule repeats the handshake step 0 until the loop has answered it.
 
 ``RecorderPace``: in lockstep the recorder is part of the loop: the plant does not publish a
-step more than ``lead`` steps ahead of the newest /joint_states the recorder reports written
-(/recorder/progress, every ``PROGRESS_EVERY`` of them), so the publishers' histories
+step more than ``lead`` steps ahead of the newest step the recorder reports written on every
+step topic (/recorder/progress, every ``PROGRESS_EVERY`` /joint_states written and when a
+lagging topic catches up: ``nnref.bag.progress``), so the publishers' histories
 (``REPLAY_DEPTH``) still hold all the recorder has not received when it was stopped or lagged:
 the bag loses nothing. A recorder that is gone (no progress publisher) is not waited for.
 

@@ -15,7 +15,10 @@ Nothing lost at the start of a lockstep run: the plant takes its first step once
 /joint_states subscriber it waits for is there. With ``wait_for_topics`` the recorder subscribes
 to /joint_states only once each of those topics has a matched publisher, so the plant cannot
 start before the recorder hears the whole graph (DDS discovery of one participant can lag the
-others by seconds on a loaded machine).
+others by seconds on a loaded machine). Nothing lost when the recorder lags (stopped, then
+continued): /recorder/progress reports how far the bag is on /joint_states and every topic of
+``wait_for_topics`` (``nnref.bag.progress``), and the lockstep plant does not run ahead of it
+by more than its ``lockstep.recorder_lead``.
 
 Faults (issue 16): a message whose stamp is no valid MCAP log time (before 1970) is recorded
 with the reception time as log time, its bytes unchanged, counted per topic and reported once
@@ -36,13 +39,13 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 
 from nnref.bag import definitions
+from nnref.bag.progress import BagProgress, CHECK_PERIOD
 from nnref.bag.qos import to_yaml
 from nnref.bag.repeats import Repeats
 from nnref.bag.writer import (
     BagWriteError,
     BagWriter,
     COMPRESSION,
-    leading_time,
     stamp_ns,
     valid_time_ns,
 )
@@ -176,13 +179,17 @@ class RecorderNode(ConfiguredNode):
             self._discovery_timer = self.create_timer(0.5, self._discover, clock=wall)
         self._progress = None
         if STEP_CLOCK in topics:
-            # How far the bag is: a lockstep plant does not run more than its
-            # lockstep.recorder_lead steps ahead (a stopped recorder then loses nothing).
+            # How far the bag is on every step topic (nnref.bag.progress): a lockstep plant
+            # does not run more than its lockstep.recorder_lead steps ahead (a stopped
+            # recorder then loses nothing).
             self._progress = self.create_publisher(MESSAGE_TYPES[RECORDER_PROGRESS],
                                                    RECORDER_PROGRESS, reliable(1))
             self._progress_msg = None
             self._progress_stamp = Time()
             self._states_written = 0
+            self._bag_progress = BagProgress(waits)
+            self._reported = -1
+            self.create_timer(CHECK_PERIOD, self._report_progress, clock=wall)
         if gated:
             # The lockstep plant starts once its /joint_states subscribers are there: so it
             # cannot start before this recorder hears every other publisher of the graph.
@@ -287,17 +294,29 @@ class RecorderNode(ConfiguredNode):
         except BagWriteError as error:
             self._fail(error)
             return
-        if topic == STEP_CLOCK and self._progress is not None:
-            self._report_progress(data)
+        if self._progress is not None and valid:
+            self._bag_progress.written(topic, stamp)
+            if topic == STEP_CLOCK:
+                self._states_written += 1
+                if (self._states_written - 1) % PROGRESS_EVERY == 0:
+                    self._report_progress()
 
-    def _report_progress(self, data):
-        """Publish the stamp of a /joint_states just written, every ``PROGRESS_EVERY`` of them."""
-        self._states_written += 1
-        stamp = leading_time(data)
-        if stamp is None or (self._states_written - 1) % PROGRESS_EVERY:
+    def _report_progress(self):
+        """Publish how far the bag is (``BagProgress``) when that moved on; log a topic given up.
+
+        Called every ``PROGRESS_EVERY`` /joint_states written and every ``CHECK_PERIOD`` s.
+        """
+        given_up = set(self._bag_progress.given_up)
+        stamp = self._bag_progress.report(time.monotonic())
+        for topic in sorted(self._bag_progress.given_up - given_up):
+            self.get_logger().warning(
+                f'{topic}: nothing new for {self._bag_progress.give_up:g} s while /joint_states '
+                'went on (its publisher gone?): the plant is no longer held back for it')
+        if stamp is None or stamp <= self._reported:
             return
+        self._reported = stamp
         written = self._progress_stamp
-        written.sec, written.nanosec = stamp
+        written.sec, written.nanosec = divmod(stamp, 1_000_000_000)
         self._progress_msg = clock_msg(written, self._progress_msg)
         self._progress.publish(self._progress_msg)
 
