@@ -194,16 +194,20 @@ def test_sigkill_compensator_on_host_b_then_restart(procs, hosts, tmp_path):
 
 @pytest.mark.timeout(360)
 def test_link_down_and_up_mid_run(procs, hosts, tmp_path):
-    """Host A's link down for 8 s mid-run, then up: the controller holds, the run resumes.
+    """Host A's link down mid-run, then up: the controller holds, the run resumes.
 
-    While the link is down the lockstep plant advances one step per reference timeout
-    (0.5 s, then 0.02 s once 'reference_lost' latched), the controller holding the last
-    reference. When it is back the publishers replay up to 100 old steps to the compensator
-    (some of them: the rest reaches it as one step gap); it skips what the plant has passed,
-    pauses learning (a resync), and compensation resumes without a
-    force spike or a contact loss; the run completes and the bag holds every step.
+    While the link is down the lockstep plant advances one step per reference timeout (15 s,
+    then 0.02 s once 'reference_lost' latched), the controller holding the last reference, up
+    to 50 steps past the last of the compensator's messages that host A's recorder wrote
+    (``nnref.bag.progress``); the recorder gives them up after 5 s of waiting, and the plant
+    runs on for ``run_on`` s more, past what host B can be replayed. When the link is back the
+    publishers replay up to 100 old steps to the compensator (some of them: the rest reaches it
+    as one step gap); it skips what the plant has passed, pauses learning (a resync), and
+    compensation resumes without a force spike or a contact loss; the run completes and the
+    bag holds every step. (A fresh clone's run with the link up 3 s after 'reference_lost':
+    the plant was still held for the recorder, nothing was late, no resync.)
     """
-    outage = 8.0
+    run_on = 3.0  # s: about 150 held steps of 0.02 s, beyond the 100 a publisher replays
     cell = Cell(procs, hosts, tmp_path)
     cell.start_compensator()
     cell.start_cell(5.0)
@@ -211,7 +215,8 @@ def test_link_down_and_up_mid_run(procs, hosts, tmp_path):
     hosts.a.link(False)
     try:
         cell.wait_node('controller', 'reference_lost', 60, also_alive=('compensator',))
-        time.sleep(max(0.0, outage - 5.0))
+        cell.wait_node('recorder', 'no longer held back', 60, also_alive=('compensator',))
+        time.sleep(run_on)
     finally:
         hosts.a.link(True)
     cell.wait_node('controller', 'reference_lost cleared', 90, also_alive=('compensator',))
@@ -242,7 +247,7 @@ def test_link_down_and_up_mid_run(procs, hosts, tmp_path):
     # (learning from the replayed outage drove the force to 0..69 N before it was fixed).
     assert min(after) > 5.0 and max(after) < min(peak, FORCE_LIMIT), (min(after), max(after))
     check_resumed(bag, resumed)
-    print(f'link down {outage:.0f} s: {controller["references_held"]} steps held, '
+    print(f'link down: {controller["references_held"]} steps held, '
           f'{controller.get("references_rejected_stale", 0)} replayed references rejected as '
           f'stale, compensator skipped {compensator.get("late_steps_skipped", 0)} late steps '
           f'({compensator["resyncs"]} resyncs), answered again from k = {resumed}; force '
