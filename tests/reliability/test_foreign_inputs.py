@@ -67,6 +67,7 @@ class _Foreign:
                                                   STEP_QOS)
         self.clock_pub = self.node.create_publisher(Clock, CLOCK, 10)
         self.progress_pub = self.node.create_publisher(Clock, RECORDER_PROGRESS, reliable(1))
+        self.progress = Clock()  # the step whose faults went out, published after them
         self.paced = []  # per command: did the plant subscribe to the progress (pace the run)
         deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
         self.tau = {}
@@ -106,8 +107,6 @@ class _Foreign:
 
     def _on_command(self, msg):
         """Step k's command: inject the faults of step k, then let the plant take k + 1."""
-        from rosgraph_msgs.msg import Clock
-
         k = step_of(msg)
         self.tau.setdefault(k, tuple(msg.effort))
         if k not in self.done and k in self.faults:
@@ -115,9 +114,8 @@ class _Foreign:
             self.injected.append(k)
         self.done.add(k)
         self.paced.append(self.progress_pub.get_subscription_count() >= 1)
-        progress = Clock()
-        progress.clock = STEPS.stamp(k)
-        self.progress_pub.publish(progress)
+        self.progress.clock = STEPS.stamp(k)
+        self.progress_pub.publish(self.progress)
 
     # --- joint states (items 1, 3, 4) -----------------------------------------------------
 
